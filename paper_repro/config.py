@@ -1,0 +1,280 @@
+"""Typed, frozen configuration with the paper's values as defaults.
+
+A *profile* is a YAML file in ``configs/`` (``smoke``, ``cpu``, ``paper``) that overrides
+some of these defaults; every key it names must exist here, or loading fails with the key's
+full name. Code receives the resolved :class:`Profile` object and never walks dicts by string.
+
+Example
+-------
+>>> from paper_repro.config import load_profile
+>>> prof = load_profile("paper")
+>>> prof.lfg.kernel_size, prof.data.resolution, prof.spectral.cutoff
+(5, 64, 8)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .paths import CONFIGS_DIR
+
+__all__ = [
+    "CATEGORIES",
+    "DataConfig",
+    "SpectralConfig",
+    "GeneratorConfig",
+    "HFGConfig",
+    "TrainConfig",
+    "Profile",
+    "ConfigError",
+    "PROFILES",
+    "load_profile",
+    "profile_from_dict",
+    "profile_to_dict",
+]
+
+#: The paper's three ShapeNet classes, also the procedural generator's classes.
+CATEGORIES = ("chair", "table", "car")
+
+
+class ConfigError(ValueError):
+    """A profile names an unknown key, has a value of the wrong type, or is inconsistent."""
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """How shapes become training fields.
+
+    Attributes
+    ----------
+    source : "procedural" or "shapenet".
+    resolution : grid resolution ``R`` of the SDF (paper: 64).
+    count : shapes per class built from the procedural source.
+    padding : :func:`paper_repro.geometry.normalize_mesh` scales the longest bounding-box
+        side to ``1 - 2 * padding`` of the unit cube.
+    truncation : world-unit distance mapped to +-1 when fields are scaled for the tanh
+        generators: ``clip(sdf / truncation, -1, 1)``. Stored datasets keep raw distances.
+    split : train / val / test fractions, assigned deterministically per shape.
+    seed : seed of the procedural shapes and of the split.
+    """
+
+    source: str = "procedural"
+    resolution: int = 64
+    count: int = 512
+    padding: float = 0.05
+    truncation: float = 0.25
+    split: tuple[float, float, float] = (0.8, 0.1, 0.1)
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class SpectralConfig:
+    """The Fourier low-pass that splits a field (paper Sec. 4.4).
+
+    ``cutoff`` is the largest kept integer mode; ``mask`` is ``"box"`` (paper: every
+    ``|k_i| <= cutoff``), ``"sphere"`` (``|k| <= cutoff``), ``"box_asym"`` (the original
+    code's ``-cutoff .. cutoff - 1``) or ``"gaussian"`` (sigma = ``cutoff`` modes).
+    """
+
+    cutoff: int = 8
+    mask: str = "box"
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """An up-convolution generator and its mirror discriminator (LFG, and the voxel baseline).
+
+    ``channels`` are the widths at 4^3, 8^3, ...; each entry is followed by one stride-2
+    up-convolution, so the output resolution is ``4 * 2 ** len(channels)`` (paper:
+    ``(512, 256, 128, 64)`` -> 64^3). ``kernel_size`` is the paper's 5; the original code
+    used 4.
+    """
+
+    z_dim: int = 200
+    channels: tuple[int, ...] = (512, 256, 128, 64)
+    kernel_size: int = 5
+
+    @property
+    def resolution(self) -> int:
+        return 4 * 2 ** len(self.channels)
+
+
+@dataclass(frozen=True)
+class HFGConfig:
+    """The 3D pix2pix High-Frequency Generator and its PatchGAN discriminator.
+
+    ``base_channels`` is the width of the first U-Net level, doubled per level up to
+    ``max_channels``; ``depth`` is the number of stride-2 down-samplings. The PatchGAN has
+    ``disc_layers`` stride-2 convolutions of width ``disc_channels`` (doubling).
+    """
+
+    base_channels: int = 32
+    max_channels: int = 256
+    depth: int = 4
+    kernel_size: int = 4
+    dropout: float = 0.0
+    disc_channels: int = 32
+    disc_layers: int = 3
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation of all three models (paper Sec. 4.3).
+
+    Adam on both sides with the paper's learning rates (discriminator 2e-4, generator 5e-4);
+    the discriminator step is skipped while its accuracy on the previous batch exceeds
+    ``d_skip_accuracy``. ``l1_lambda`` weighs the HFG's L1 term (original code: 100).
+    ``steps`` counts generator updates.
+    """
+
+    batch_size: int = 32
+    steps: int = 20000
+    lr_g: float = 5e-4
+    lr_d: float = 2e-4
+    beta1: float = 0.5
+    beta2: float = 0.999
+    d_skip_accuracy: float = 0.8
+    l1_lambda: float = 100.0
+    checkpoint_every: int = 500
+    log_every: int = 10
+    seed: int = 0
+    num_threads: int = 0  # torch CPU threads; 0 keeps torch's default
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Everything one run needs. ``voxel`` configures the Wu et al. 3D-GAN baseline."""
+
+    name: str = "paper"
+    data: DataConfig = field(default_factory=DataConfig)
+    spectral: SpectralConfig = field(default_factory=SpectralConfig)
+    lfg: GeneratorConfig = field(default_factory=GeneratorConfig)
+    hfg: HFGConfig = field(default_factory=HFGConfig)
+    voxel: GeneratorConfig = field(default_factory=lambda: GeneratorConfig(kernel_size=4))
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def __post_init__(self) -> None:
+        r = self.data.resolution
+        for name in ("lfg", "voxel"):
+            g = getattr(self, name)
+            if g.resolution != r:
+                raise ConfigError(
+                    f"profile {self.name!r}: {name}.channels {g.channels} give "
+                    f"{g.resolution}^3 but data.resolution is {r}"
+                )
+        if r % (2 ** self.hfg.depth):
+            raise ConfigError(f"profile {self.name!r}: data.resolution {r} is not divisible by 2**hfg.depth")
+        if not 0 < self.spectral.cutoff < r // 2:
+            raise ConfigError(f"profile {self.name!r}: spectral.cutoff must be in (0, {r // 2})")
+        if self.spectral.mask not in ("box", "sphere", "box_asym", "gaussian"):
+            raise ConfigError(f"profile {self.name!r}: unknown spectral.mask {self.spectral.mask!r}")
+        if abs(sum(self.data.split) - 1.0) > 1e-6:
+            raise ConfigError(f"profile {self.name!r}: data.split must sum to 1, got {self.data.split}")
+
+
+#: Named profiles shipped in ``configs/``.
+PROFILES = ("smoke", "cpu", "paper")
+
+
+def _coerce(value: Any, tp: Any, key: str) -> Any:
+    """Check ``value`` against annotation ``tp``; convert lists to tuples for tuple fields."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        return _coerce(value, next(a for a in args if a is not type(None)), key)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}: expected a list, got {value!r}")
+        args = typing.get_args(tp)
+        item_types = [args[0]] * len(value) if len(args) == 2 and args[1] is Ellipsis else list(args)
+        if len(item_types) != len(value):
+            raise ConfigError(f"{key}: expected {len(item_types)} items, got {len(value)}")
+        return tuple(_coerce(v, t, f"{key}[{i}]") for i, (v, t) in enumerate(zip(value, item_types)))
+    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if tp in (int, float, str, bool) and not (isinstance(value, tp) and not (tp is int and isinstance(value, bool))):
+        raise ConfigError(f"{key}: expected {tp.__name__}, got {value!r}")
+    return value
+
+
+def _build(cls: type, values: Mapping[str, Any], prefix: str, base: Any = None) -> Any:
+    if not isinstance(values, Mapping):
+        raise ConfigError(f"{prefix or 'profile'}: expected a mapping, got {values!r}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ConfigError(f"unknown config key '{prefix}{unknown[0]}' (known: {', '.join(sorted(names))})")
+    base = base if base is not None else cls()
+    kwargs = {}
+    for name, value in values.items():
+        tp = hints[name]
+        key = f"{prefix}{name}"
+        if dataclasses.is_dataclass(tp):
+            kwargs[name] = _build(tp, value, f"{key}.", getattr(base, name))
+        else:
+            kwargs[name] = _coerce(value, tp, key)
+    return dataclasses.replace(base, **kwargs)
+
+
+def profile_from_dict(values: Mapping[str, Any], name: str | None = None) -> Profile:
+    """Build a :class:`Profile` from nested overrides of the paper defaults.
+
+    Raises
+    ------
+    ConfigError
+        naming the first unknown key (e.g. ``'train.lr'``) or mistyped value.
+    """
+    values = dict(values or {})
+    if name is not None:
+        values.setdefault("name", name)
+    return _build(Profile, values, "")
+
+
+def load_profile(name_or_path: str | Path, **overrides: Any) -> Profile:
+    """Load a profile by name (``configs/<name>.yaml``) or from a YAML path.
+
+    ``overrides`` are nested mappings applied on top, e.g. ``train={"steps": 10}``.
+    """
+    path = Path(name_or_path)
+    if path.suffix not in (".yaml", ".yml"):
+        path = CONFIGS_DIR / f"{name_or_path}.yaml"
+    if not path.is_file():
+        raise ConfigError(f"no profile {name_or_path!r}: {path} does not exist (known: {', '.join(PROFILES)})")
+    try:
+        values = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    if not isinstance(values, dict):
+        raise ConfigError(f"{path}: a profile must be a mapping, got {type(values).__name__}")
+    for section, value in overrides.items():
+        if isinstance(value, Mapping) and isinstance(values.get(section), Mapping):
+            values[section] = {**values[section], **value}
+        else:
+            values[section] = value
+    try:
+        return profile_from_dict(values, name=path.stem)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def profile_to_dict(profile: Profile) -> dict[str, Any]:
+    """The resolved profile as plain YAML-friendly data (tuples become lists)."""
+
+    def plain(obj: Any) -> Any:
+        if isinstance(obj, tuple):
+            return [plain(v) for v in obj]
+        if isinstance(obj, dict):
+            return {k: plain(v) for k, v in obj.items()}
+        return obj
+
+    return plain(dataclasses.asdict(profile))

@@ -1,0 +1,57 @@
+"""Every path the project uses, anchored at the repository root (never the working folder).
+
+Environment overrides let a user keep large data elsewhere:
+
+- ``PAPER_REPRO_DATA``: where built SDF datasets live (default ``<repo>/data``).
+- ``PAPER_REPRO_SHAPENET``: a local ShapeNetCore v1 or v2 tree (no default).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+__all__ = [
+    "REPO_ROOT",
+    "CONFIGS_DIR",
+    "FIGURES_DIR",
+    "NOTEBOOKS_DIR",
+    "CHECKPOINTS_DIR",
+    "BUILD_DIR",
+    "SHARED_DIR",
+    "TEST_MESHES_DIR",
+    "data_dir",
+    "dataset_dir",
+    "shapenet_root",
+    "checkpoint_dir",
+]
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+CONFIGS_DIR = REPO_ROOT / "configs"
+FIGURES_DIR = REPO_ROOT / "figures"
+NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
+CHECKPOINTS_DIR = REPO_ROOT / "checkpoints"  # shipped, committed CPU checkpoints
+BUILD_DIR = REPO_ROOT / "build"  # executed notebooks, scratch output; not in git
+SHARED_DIR = REPO_ROOT.parent / "shared"
+TEST_MESHES_DIR = SHARED_DIR / "testdata" / "meshes"
+
+
+def data_dir() -> Path:
+    """Root of the built datasets (``$PAPER_REPRO_DATA`` or ``<repo>/data``)."""
+    return Path(os.environ.get("PAPER_REPRO_DATA", REPO_ROOT / "data")).resolve()
+
+
+def dataset_dir(source: str, resolution: int, root: Path | None = None) -> Path:
+    """Folder of one built dataset, e.g. ``data/procedural/r64``; one sub-folder per class."""
+    return (Path(root) if root is not None else data_dir()) / source / f"r{int(resolution)}"
+
+
+def shapenet_root() -> Path | None:
+    """The local ShapeNetCore tree named by ``$PAPER_REPRO_SHAPENET``, or None."""
+    value = os.environ.get("PAPER_REPRO_SHAPENET")
+    return Path(value).resolve() if value else None
+
+
+def checkpoint_dir(profile: str, category: str, model: str, root: Path | None = None) -> Path:
+    """Folder of one trained model: ``checkpoints/<profile>/<category>/<model>``."""
+    return (Path(root) if root is not None else CHECKPOINTS_DIR) / profile / category / model
