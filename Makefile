@@ -1,0 +1,44 @@
+# One entry point per job. `make setup` once, then `make test` / `make figures`.
+# Every target runs from the repository root whatever the caller's folder.
+SHELL := /bin/bash
+ROOT := $(dir $(abspath $(lastword $(MAKEFILE_LIST))))
+VENV ?= $(ROOT).venv
+PY := $(VENV)/bin/python
+# The CPU wheel on this machine. A GPU user picks another build, e.g.
+#   make setup TORCH_SPEC="torch==2.13.0 --index-url https://download.pytorch.org/whl/cu126"
+TORCH_SPEC ?= torch==2.13.0
+PROFILE ?= cpu
+STAMP := $(VENV)/.setup-done
+
+.PHONY: setup test figures data train bench clean-build help
+help:
+	@echo "make setup    - .venv with torch ($(TORCH_SPEC)), the package, dev tools, OSMesa"
+	@echo "make test     - the whole test suite (runs setup first when needed)"
+	@echo "make figures  - rebuild every paper figure into figures/ (PROFILE=$(PROFILE))"
+	@echo "make data     - build the procedural SDF dataset of PROFILE"
+	@echo "make train    - retrain the shipped checkpoints from scratch (PROFILE=$(PROFILE))"
+	@echo "make bench    - run the benchmarks in bench/"
+
+setup: $(STAMP)
+
+$(STAMP): $(ROOT)pyproject.toml
+	cd $(ROOT) && bash .ci/setup.sh "$(VENV)" "$(TORCH_SPEC)"
+	touch $(STAMP)
+
+test: $(STAMP)
+	cd $(ROOT) && $(PY) -m pytest -q
+
+figures: $(STAMP)
+	cd $(ROOT) && $(PY) -m paper_repro.notebooks --profile $(PROFILE)
+
+data: $(STAMP)
+	cd $(ROOT) && $(PY) -m paper_repro data --profile $(PROFILE)
+
+train: $(STAMP)
+	cd $(ROOT) && bash checkpoints/train_all.sh $(PROFILE)
+
+bench: $(STAMP)
+	cd $(ROOT) && for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+clean-build:
+	rm -rf $(ROOT)build

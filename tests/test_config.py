@@ -1,0 +1,60 @@
+"""Profiles: paper defaults, overrides, and errors that name the offending key."""
+
+import dataclasses
+
+import pytest
+
+from paper_repro.config import (
+    PROFILES,
+    ConfigError,
+    Profile,
+    load_profile,
+    profile_from_dict,
+    profile_to_dict,
+)
+
+
+def test_defaults_are_the_papers():
+    p = Profile()
+    assert p.lfg.z_dim == 200 and p.lfg.channels == (512, 256, 128, 64) and p.lfg.kernel_size == 5
+    assert p.lfg.resolution == 64 == p.data.resolution
+    assert (p.train.lr_d, p.train.lr_g, p.train.d_skip_accuracy) == (2e-4, 5e-4, 0.8)
+    assert (p.spectral.cutoff, p.spectral.mask) == (8, "box")
+
+
+@pytest.mark.parametrize("name", PROFILES)
+def test_shipped_profiles_load_and_round_trip(name):
+    p = load_profile(name)
+    assert p.name == name
+    assert p.lfg.resolution == p.data.resolution
+    assert profile_from_dict(profile_to_dict(p)) == p
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.train.steps = 1  # type: ignore[misc]
+
+
+def test_cutoff_scales_with_resolution():
+    for name in PROFILES:
+        p = load_profile(name)
+        assert p.spectral.cutoff / p.data.resolution == pytest.approx(8 / 64)
+
+
+def test_unknown_key_is_named():
+    with pytest.raises(ConfigError, match=r"'train\.lr'"):
+        load_profile("cpu", train={"lr": 1e-3})
+    with pytest.raises(ConfigError, match=r"'bogus'"):
+        profile_from_dict({"bogus": 1})
+
+
+def test_wrong_type_and_inconsistency_are_errors():
+    with pytest.raises(ConfigError, match=r"train\.steps"):
+        profile_from_dict({"train": {"steps": "many"}})
+    with pytest.raises(ConfigError, match="data.resolution"):
+        profile_from_dict({"data": {"resolution": 32}})  # paper LFG widths give 64^3
+    with pytest.raises(ConfigError, match="no profile"):
+        load_profile("does-not-exist")
+
+
+def test_overrides_apply():
+    p = load_profile("smoke", train={"steps": 7})
+    assert p.train.steps == 7 and p.train.batch_size == load_profile("smoke").train.batch_size
+    assert load_profile("cpu", lfg={"channels": [128, 64, 32]}).lfg.channels == (128, 64, 32)
