@@ -4,6 +4,8 @@ Environment overrides let a user keep large data elsewhere:
 
 - ``PAPER_REPRO_DATA``: where built SDF datasets live (default ``<repo>/data``).
 - ``PAPER_REPRO_SHAPENET``: a local ShapeNetCore v1 or v2 tree (no default).
+- ``PAPER_REPRO_FIGURES``: where figures are saved (default ``<repo>/figures``); the test
+  suite points it at a scratch folder so smoke runs never overwrite the reference figures.
 """
 
 from __future__ import annotations
@@ -21,9 +23,11 @@ __all__ = [
     "SHARED_DIR",
     "TEST_MESHES_DIR",
     "data_dir",
+    "figures_dir",
     "dataset_dir",
     "shapenet_root",
     "checkpoint_dir",
+    "git_revision",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -41,6 +45,11 @@ def data_dir() -> Path:
     return Path(os.environ.get("PAPER_REPRO_DATA", REPO_ROOT / "data")).resolve()
 
 
+def figures_dir() -> Path:
+    """Where figures are written (``$PAPER_REPRO_FIGURES`` or ``<repo>/figures``)."""
+    return Path(os.environ.get("PAPER_REPRO_FIGURES", FIGURES_DIR)).resolve()
+
+
 def dataset_dir(source: str, resolution: int, root: Path | None = None) -> Path:
     """Folder of one built dataset, e.g. ``data/procedural/r64``; one sub-folder per class."""
     return (Path(root) if root is not None else data_dir()) / source / f"r{int(resolution)}"
@@ -55,3 +64,21 @@ def shapenet_root() -> Path | None:
 def checkpoint_dir(profile: str, category: str, model: str, root: Path | None = None) -> Path:
     """Folder of one trained model: ``checkpoints/<profile>/<category>/<model>``."""
     return (Path(root) if root is not None else CHECKPOINTS_DIR) / profile / category / model
+
+
+def git_revision() -> str:
+    """The repository's current commit (with ``+dirty`` when the tree has changes), or
+    ``"unknown"`` outside a git checkout. Saved beside checkpoints, datasets and figures."""
+    import subprocess
+
+    try:
+        rev = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_ROOT,
+            capture_output=True, text=True, timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return rev + ("+dirty" if dirty else "")
