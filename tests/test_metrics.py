@@ -1,0 +1,327 @@
+"""Tests of paper_repro.metrics on cases whose answers are known by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from paper_repro import metrics as M
+from paper_repro.grid import grid_points
+
+
+def _lattice(n_side: int = 3, spacing: float = 1.0) -> np.ndarray:
+    """(n_side**3, 3) float64 points on a lattice, far apart compared with the tests' shifts."""
+    c = np.arange(n_side) * spacing
+    return np.stack(np.meshgrid(c, c, c, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _clouds(rng: np.random.Generator, n: int, p: int = 32, shift=0.0) -> np.ndarray:
+    """(n, p, 3) float64 clouds: uniform points in a random box, i.i.d. across clouds."""
+    half = rng.uniform(0.1, 0.5, size=(n, 1, 3))
+    return rng.uniform(-1.0, 1.0, size=(n, p, 3)) * half + shift
+
+
+# ---- surface points -------------------------------------------------------------------
+
+
+def test_sample_surface_points_deterministic_and_on_sphere():
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    a = M.sample_surface_points(sphere, n=2048, seed=3)
+    b = M.sample_surface_points((sphere.vertices, sphere.faces), n=2048, seed=3)
+    c = M.sample_surface_points(sphere, n=2048, seed=4)
+    assert a.shape == (2048, 3) and a.dtype == np.float32
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    radius = np.linalg.norm(a, axis=1)
+    assert radius.max() <= 1.0 + 1e-6 and radius.min() > 0.98
+    assert np.abs(a.mean(axis=0)).max() < 0.05  # no side favoured
+
+
+def test_sample_surface_points_proportional_to_area():
+    # Two disjoint triangles, areas 4.5 and 1.5: three quarters of the points on the first.
+    vertices = np.array([[0, 0, 0], [3, 0, 0], [0, 3, 0],
+                         [10, 0, 0], [11, 0, 0], [10, 3, 0]], dtype=float)
+    faces = np.array([[0, 1, 2], [3, 4, 5]])
+    pts = M.sample_surface_points((vertices, faces), n=40000, seed=0)
+    big = pts[:, 0] < 5
+    assert abs(big.mean() - 0.75) < 0.01  # binomial std 0.002
+    # Uniform inside a triangle: the mean is the centroid.
+    np.testing.assert_allclose(pts[big].mean(0), [1, 1, 0], atol=0.03)
+    np.testing.assert_allclose(pts[~big].mean(0), [31 / 3, 1, 0], atol=0.03)
+    assert (pts[big, 0] + pts[big, 1] <= 3 + 1e-5).all() and (pts[:, 2] == 0).all()
+
+
+def test_sample_surface_points_batch_and_empty():
+    box = trimesh.creation.box()
+    out = M.sample_surface_points_batch([box, box], n=64, seed=1)
+    assert out.shape == (2, 64, 3) and not np.array_equal(out[0], out[1])
+    np.testing.assert_array_equal(out, M.sample_surface_points_batch([box, box], n=64, seed=1))
+    with pytest.raises(ValueError):
+        M.sample_surface_points((np.zeros((0, 3)), np.zeros((0, 3), int)), n=4)
+
+
+# ---- Chamfer distance -------------------------------------------------------------------
+
+
+def test_chamfer_by_hand():
+    a = np.array([[0.0, 0.0, 0.0]])
+    b = np.array([[1.0, 0.0, 0.0], [3.0, 0.0, 0.0]])
+    # a -> b: 1; b -> a: mean(1, 9) = 5.
+    assert M.chamfer_distance(a, b) == pytest.approx(6.0)
+    assert M.chamfer_distance(b, a) == pytest.approx(6.0)
+
+
+def test_chamfer_identical_shifted_symmetric():
+    x = _lattice()
+    assert M.chamfer_distance(x, x) == pytest.approx(0.0, abs=1e-12)
+    t = np.array([0.01, -0.02, 0.005])  # far below the lattice spacing of 1
+    assert M.chamfer_distance(x, x + t) == pytest.approx(2 * (t @ t), rel=1e-6)
+    rng = np.random.default_rng(0)
+    a, b = rng.random((50, 3)), rng.random((70, 3))
+    assert M.chamfer_distance(a, b) == pytest.approx(M.chamfer_distance(b, a), rel=1e-9)
+    # float32 tensors give a tensor and agree with float64 arrays.
+    ta = M.chamfer_distance(torch.tensor(a, dtype=torch.float32), torch.tensor(b))
+    assert isinstance(ta, torch.Tensor)
+    assert float(ta) == pytest.approx(M.chamfer_distance(a, b), rel=1e-4)
+
+
+def test_chamfer_batched_matches_single(monkeypatch):
+    rng = np.random.default_rng(1)
+    x, y = rng.random((5, 40, 3)), rng.random((5, 30, 3))
+    batched = M.chamfer_distance(x, y)
+    assert batched.shape == (5,)
+    np.testing.assert_allclose(batched, [M.chamfer_distance(a, b) for a, b in zip(x, y)],
+                               rtol=1e-10)
+    monkeypatch.setattr(M, "_BLOCK_ENTRIES", 2 * 40 * 30)  # blocks of two pairs
+    np.testing.assert_allclose(M.chamfer_distance(x, y), batched, rtol=1e-12)
+
+
+@pytest.mark.parametrize("backend", ["torch", "kdtree"])
+def test_pairwise_matches_chamfer_and_chunking(backend):
+    rng = np.random.default_rng(2)
+    x, y = rng.random((7, 50, 3)), rng.random((5, 50, 3))
+    d = M.pairwise_chamfer(x, y, chunk=2, backend=backend)
+    assert d.shape == (7, 5) and d.dtype == np.float64
+    expected = np.array([[M.chamfer_distance(a, b) for b in y] for a in x])
+    np.testing.assert_allclose(d, expected, rtol=1e-9)
+    np.testing.assert_allclose(M.pairwise_chamfer(x, y, chunk=100, backend=backend), d,
+                               rtol=1e-9)
+    # x against itself: symmetric, zero diagonal, same as the explicit two-argument call.
+    s = M.pairwise_chamfer(x, chunk=3, backend=backend)
+    np.testing.assert_array_equal(s, s.T)
+    np.testing.assert_array_equal(np.diag(s), 0.0)
+    off = ~np.eye(7, dtype=bool)
+    np.testing.assert_allclose(s[off], M.pairwise_chamfer(x, x, backend=backend)[off],
+                               rtol=1e-9)
+
+
+def test_pairwise_float32_tensor_agrees_with_float64():
+    rng = np.random.default_rng(3)
+    x, y = rng.random((4, 64, 3)) - 0.5, rng.random((3, 64, 3)) - 0.5
+    d32 = M.pairwise_chamfer(torch.tensor(x, dtype=torch.float32),
+                             torch.tensor(y, dtype=torch.float32), chunk=1)
+    assert isinstance(d32, torch.Tensor) and d32.shape == (4, 3)
+    np.testing.assert_allclose(d32.numpy(), M.pairwise_chamfer(x, y), rtol=1e-4)
+    np.testing.assert_allclose(M.pairwise_chamfer(x, y, backend="kdtree"),
+                               M.pairwise_chamfer(x, y), rtol=1e-9)
+
+
+# ---- set metrics ------------------------------------------------------------------------
+
+
+def test_mmd_cov_by_hand():
+    # Rows: generated, columns: references.
+    d = np.array([[1.0, 5.0, 9.0],
+                  [2.0, 0.5, 9.0]])
+    mmd, cov = M.mmd_cov_from_distances(d)
+    assert mmd == pytest.approx((1.0 + 0.5 + 9.0) / 3)  # min over generated, per reference
+    assert cov == pytest.approx(2 / 3)  # references 0 and 1 are someone's nearest
+    # Every generated sample nearest to the same reference: coverage 1 / 3.
+    assert M.mmd_cov_from_distances(np.array([[1.0, 2, 3], [1.0, 2, 3]]))[1] == 1 / 3
+
+
+def test_one_nna_by_hand():
+    # Two references near each other, two generated samples near each other: 100 %.
+    rr = np.array([[0, 1.0], [1.0, 0]])
+    gg = np.array([[0, 1.0], [1.0, 0]])
+    gr = np.full((2, 2), 10.0)
+    assert M.one_nna_from_distances(gr, gg, rr) == 1.0
+    # Each generated sample next to one reference: every set's neighbour has the other label.
+    gr = np.array([[0.1, 10.0], [10.0, 0.1]])
+    assert M.one_nna_from_distances(gr, gg, rr) == 0.0
+    # A tie goes to the first set of the union, a reference (PointFlow's order).
+    gr = np.array([[1.0, 10.0], [10.0, 1.0]])
+    out = M.point_set_metrics(None, distances=M.PointSetDistances(gr, gg, rr))
+    assert out["one_nna_cd_ref"] == 1.0 and out["one_nna_cd_gen"] == 0.0
+    assert out["one_nna_cd"] == 0.5
+
+
+def test_set_metrics_match_naive_loops():
+    # Integer distances make ties frequent; the loops spell out PointFlow's definitions.
+    rng = np.random.default_rng(10)
+    n, m = 6, 5
+    gr = rng.integers(1, 6, size=(n, m)).astype(float)
+    gg = rng.integers(1, 6, size=(n, n)).astype(float)
+    rr = rng.integers(1, 6, size=(m, m)).astype(float)
+    gg, rr = np.minimum(gg, gg.T), np.minimum(rr, rr.T)
+    mmd = np.mean([min(gr[i, j] for i in range(n)) for j in range(m)])
+    nearest = {min(range(m), key=lambda j: gr[i, j]) for i in range(n)}
+    assert M.mmd_cov_from_distances(gr) == pytest.approx((mmd, len(nearest) / m))
+    # Union: references (label 1) then generated (label 0); d(a, b) between any two sets.
+    sets = [("r", j) for j in range(m)] + [("g", i) for i in range(n)]
+
+    def dist(a, b):
+        (sa, ia), (sb, ib) = a, b
+        if sa == sb:
+            return (rr if sa == "r" else gg)[ia, ib]
+        return gr[ib, ia] if sa == "r" else gr[ia, ib]
+
+    correct = 0
+    for a in sets:
+        others = [b for b in sets if b != a]
+        correct += min(others, key=lambda b: dist(a, b))[0] == a[0]  # first on ties
+    assert M.one_nna_from_distances(gr, gg, rr) == pytest.approx(correct / (n + m))
+
+
+def test_set_metrics_against_itself():
+    rng = np.random.default_rng(4)
+    x = _clouds(rng, 12)
+    mmd, cov = M.mmd_cov(x, x.copy())
+    assert mmd == pytest.approx(0.0, abs=1e-12) and cov == 1.0
+    # Exact copies of distinct references: each set's nearest other set is its copy.
+    assert M.one_nna(x, x.copy()) == 0.0
+
+
+def test_one_nna_separated_and_iid():
+    rng = np.random.default_rng(5)
+    assert M.one_nna(_clouds(rng, 10), _clouds(rng, 10, shift=5.0)) == 1.0
+    # Same distribution: a set's n - 1 same-label and n other-label candidates are
+    # exchangeable, so the expected accuracy is (n - 1) / (2 n - 1), just under 1 / 2.
+    n, accs = 16, []
+    for seed in range(12):
+        r = np.random.default_rng(100 + seed)
+        accs.append(M.one_nna(_clouds(r, n), _clouds(r, n)))
+    assert abs(np.mean(accs) - (n - 1) / (2 * n - 1)) < 0.06
+
+
+def test_point_set_metrics_consistent():
+    rng = np.random.default_rng(6)
+    gen, ref = _clouds(rng, 9), _clouds(rng, 7)
+    out = M.point_set_metrics(gen, ref, chunk=2)
+    assert (out["mmd_cd"], out["cov_cd"]) == pytest.approx(M.mmd_cov(gen, ref))
+    assert out["one_nna_cd"] == pytest.approx(M.one_nna(gen, ref))
+    assert out["distances"].gen_ref.shape == (9, 7)
+    assert out["distances"].gen_gen.shape == (9, 9)
+    assert out["distances"].ref_ref.shape == (7, 7)
+
+
+# ---- bootstrap --------------------------------------------------------------------------
+
+
+def test_bootstrap_ci_of_a_mean():
+    rng = np.random.default_rng(7)
+    values = rng.normal(1.0, 1.0, size=400)
+    small = M.bootstrap_ci(values[:25], n_boot=500)
+    large = M.bootstrap_ci(values, n_boot=500)
+    for ci in (small, large):
+        assert ci.low <= ci.estimate <= ci.high
+    assert large.estimate == pytest.approx(values.mean())
+    assert large.high - large.low < 0.6 * (small.high - small.low)  # width ~ 1 / sqrt(n)
+    assert large == M.bootstrap_ci(values, n_boot=500)  # seeded
+    with pytest.raises(ValueError):
+        M.bootstrap_ci(lambda i: 0.0)
+
+
+def test_bootstrap_point_set_metrics():
+    rng = np.random.default_rng(8)
+
+    def intervals(n):
+        d = M.point_set_distances(_clouds(rng, n), _clouds(rng, n))
+        return d, M.bootstrap_point_set_metrics(d, n_boot=200)
+
+    d, small = intervals(10)
+    _, large = intervals(40)
+    est = M.point_set_metrics(None, distances=d)
+    for name in ("mmd_cd", "cov_cd", "one_nna_cd"):
+        assert small[name].estimate == pytest.approx(est[name])
+        assert small[name].low <= small[name].estimate <= small[name].high
+        assert small[name].low < small[name].high
+    assert large["one_nna_cd"].std < small["one_nna_cd"].std
+    assert large["cov_cd"].std < small["cov_cd"].std
+
+
+def test_bootstrap_one_nna_ignores_duplicates():
+    # Generated == reference copies, resampled with the same indices, each shape drawn twice:
+    # a set's other draw must not count as its neighbour, so accuracy stays 0 (counting it
+    # would make every set vote for its own label: accuracy 1).
+    rng = np.random.default_rng(9)
+    x = _clouds(rng, 8)
+    d = M.point_set_distances(x, x.copy())
+    idx = np.repeat(np.arange(8), 2)
+    nna = M._one_nna(d.gen_ref, d.gen_gen, d.ref_ref, idx, idx)
+    assert nna["accuracy"] == 0.0
+    # I.i.d. sets: replicates stay near 1 / 2 instead of drifting up with the duplicates.
+    d = M.point_set_distances(_clouds(rng, 20), _clouds(rng, 20))
+    ci = M.bootstrap_point_set_metrics(d, n_boot=200)["one_nna_cd"]
+    assert ci.low < 0.5 < ci.high < 0.75
+
+
+# ---- spectral fidelity ------------------------------------------------------------------
+
+
+def _wave(r: int, k: int, amplitude: float = 1.0) -> np.ndarray:
+    x = grid_points(r)[:, 0].reshape(r, r, r)
+    return amplitude * np.cos(2 * np.pi * k * (x + 0.5))
+
+
+def test_spectral_fidelity_known_modes():
+    r = 16
+    low, high = _wave(r, 2), _wave(r, 6, 0.5)
+    out = M.spectral_fidelity(low + high, low + high, cutoff=4)
+    assert out["mean_relative_error"] == 0.0 and out["high_energy_ratio"] == 1.0
+    # A cosine of amplitude a carries energy a^2 / 2: 0.125 above the cutoff.
+    assert out["high_energy_data"] == pytest.approx(0.125)
+    assert list(out["band_k"]) == list(range(5, len(out["k"])))
+    assert np.isnan(out["relative_error"][0])  # shell 5: no energy in the data
+    # Twice the high-frequency amplitude: four times the energy in shell 6 and above.
+    gen = torch.tensor(np.stack([low + 2 * high, low + 2 * high]))
+    out = M.spectral_fidelity(gen, low + high, cutoff=4)
+    assert out["relative_error"][list(out["band_k"]).index(6)] == pytest.approx(3.0)
+    assert out["mean_relative_error"] == pytest.approx(3.0)
+    assert out["high_energy_ratio"] == pytest.approx(4.0)
+    assert out["power_generated"].shape == out["k"].shape == out["power_data"].shape
+
+
+# ---- Eikonal error ----------------------------------------------------------------------
+
+
+def test_eikonal_error_sphere():
+    r = 32
+    sdf = (0.3 - np.linalg.norm(grid_points(r), axis=1)).reshape(r, r, r)  # positive inside
+    assert M.eikonal_error(sdf) < 0.01
+    assert M.eikonal_error(2 * sdf, band=4 / r) == pytest.approx(1.0, abs=0.02)
+    batch = M.eikonal_error(torch.tensor(np.stack([sdf, 2 * sdf])), band=4 / r)
+    assert batch.shape == (2,) and batch[0] < 0.01
+    assert np.isnan(M.eikonal_error(np.ones((r, r, r))))  # no surface in the band
+
+
+# ---- mesh quality -----------------------------------------------------------------------
+
+
+def test_mesh_quality():
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    a = trimesh.creation.box()
+    b = trimesh.creation.box()
+    b.apply_translation([3.0, 0.0, 0.0])
+    two = trimesh.util.concatenate([a, b])
+    open_box = trimesh.creation.box()
+    open_box.update_faces(np.arange(len(open_box.faces)) != 0)
+    empty = (np.zeros((0, 3)), np.zeros((0, 3), dtype=int))
+    q = M.mesh_quality([sphere, (two.vertices, two.faces), open_box, empty])
+    assert list(q["watertight"]) == [True, True, False, False]
+    assert list(q["components"]) == [1, 2, 1, 0]
+    assert q["watertight_fraction"] == 0.5
+    assert q["mean_components"] == pytest.approx(1.0)
+    assert q["single_component_fraction"] == 0.5 and q["empty_fraction"] == 0.25
