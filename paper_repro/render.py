@@ -1,0 +1,429 @@
+"""Offscreen rendering of meshes with fixed cameras, and collages of the renders.
+
+pyrender draws through OSMesa (software, no display, the default) or EGL (a GPU, when asked
+with ``backend="egl"`` or ``PAPER_REPRO_GL=egl``). PyOpenGL fixes its platform when it is
+first imported, so :func:`select_platform` is the one place that sets ``PYOPENGL_PLATFORM``,
+and pyrender is imported only after it ran. Import pyrender through this module, never
+directly, or the platform may already be the wrong one.
+
+Every camera frames the unit cube ``[-0.5, 0.5]^3`` of :mod:`paper_repro.grid`, whatever the
+mesh, so that shapes keep their relative size across a collage. World ``+y`` is up and the
+shapes' front faces ``+z``.
+
+Example
+-------
+>>> import trimesh
+>>> from paper_repro.render import Renderer
+>>> with Renderer(size=(256, 256)) as r:                               # doctest: +SKIP
+...     rgb = r.render(trimesh.creation.icosphere(radius=0.4))         # (256, 256, 3) uint8
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import math
+import os
+import sys
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+__all__ = [
+    "GL_ENV",
+    "GL_BACKENDS",
+    "RenderUnavailableError",
+    "View",
+    "VIEWS",
+    "NEUTRAL_COLOR",
+    "select_platform",
+    "gl_unavailable_reason",
+    "look_at",
+    "Renderer",
+    "render_mesh",
+    "collage",
+    "strip",
+]
+
+#: Environment variable naming the GL backend: ``osmesa`` (default) or ``egl``.
+GL_ENV = "PAPER_REPRO_GL"
+GL_BACKENDS = ("osmesa", "egl")
+
+#: What to install when a backend's library is missing.
+_INSTALL_HINT = {
+    "osmesa": "install OSMesa: `apt-get install libosmesa6` (Debian/Ubuntu) or `conda install -c conda-forge mesalib`",
+    "egl": "install EGL with a GPU driver: `apt-get install libegl1` plus the vendor's driver (NVIDIA: libnvidia-gl)",
+}
+_LIBRARY = {"osmesa": "OSMesa", "egl": "EGL"}
+
+#: A light grey, slightly cool, for every generated shape unless told otherwise.
+NEUTRAL_COLOR = (0.60, 0.62, 0.67)
+_BACKGROUND = (1.0, 1.0, 1.0, 1.0)  # floats: pyrender reads integer colours as 0..255
+
+
+class RenderUnavailableError(RuntimeError):
+    """No offscreen GL context can be made; the message says what to install."""
+
+
+def select_platform(backend: str | None = None) -> str:
+    """Choose the PyOpenGL platform, before pyrender (and so PyOpenGL) is imported.
+
+    Precedence: ``backend``, then ``$PAPER_REPRO_GL``, then an existing ``$PYOPENGL_PLATFORM``,
+    then ``"osmesa"``. Returns the chosen name.
+
+    Raises
+    ------
+    RenderUnavailableError
+        when PyOpenGL was already imported with another platform (it cannot switch).
+    ValueError
+        for an unknown backend name.
+    """
+    name = (backend or os.environ.get(GL_ENV) or os.environ.get("PYOPENGL_PLATFORM") or "osmesa").lower()
+    if name not in GL_BACKENDS:
+        raise ValueError(f"unknown GL backend {name!r} (known: {', '.join(GL_BACKENDS)}; set by argument or ${GL_ENV})")
+    current = os.environ.get("PYOPENGL_PLATFORM")
+    if "OpenGL" in sys.modules and current != name:
+        raise RenderUnavailableError(
+            f"PyOpenGL was already imported with platform {current!r}; it cannot switch to {name!r}. "
+            f"Set {GL_ENV}={name} before anything imports pyrender or OpenGL."
+        )
+    os.environ["PYOPENGL_PLATFORM"] = name
+    return name
+
+
+def _pyrender(backend: str | None = None):
+    """pyrender, imported after :func:`select_platform`, or a :class:`RenderUnavailableError`."""
+    name = select_platform(backend)
+    if ctypes.util.find_library(_LIBRARY[name]) is None:
+        raise RenderUnavailableError(f"no lib{_LIBRARY[name]} found for offscreen rendering; {_INSTALL_HINT[name]}")
+    try:
+        import pyrender
+    except Exception as exc:  # PyOpenGL raises several types when a library will not load
+        raise RenderUnavailableError(
+            f"pyrender could not load its {name} GL backend ({exc}); {_INSTALL_HINT[name]}"
+        ) from exc
+    return pyrender
+
+
+_PROBED: dict[str, str | None] = {}
+
+
+def gl_unavailable_reason(backend: str | None = None) -> str | None:
+    """None when an offscreen context of ``backend`` can be made here, else why not.
+
+    Makes (and deletes) a tiny context once per backend; used by tests to skip with a reason.
+    """
+    try:
+        name = select_platform(backend)
+    except (RenderUnavailableError, ValueError) as exc:
+        return str(exc)
+    if name not in _PROBED:
+        try:
+            renderer = _make_offscreen(name, 8, 8)
+            renderer.delete()
+            _PROBED[name] = None
+        except RenderUnavailableError as exc:
+            _PROBED[name] = str(exc)
+    return _PROBED[name]
+
+
+def _make_offscreen(backend: str | None, width: int, height: int):
+    pyrender = _pyrender(backend)
+    try:
+        return pyrender.OffscreenRenderer(viewport_width=width, viewport_height=height)
+    except Exception as exc:
+        name = os.environ["PYOPENGL_PLATFORM"]
+        raise RenderUnavailableError(
+            f"could not create an offscreen {name} GL context ({exc!r}); {_INSTALL_HINT[name]}"
+        ) from exc
+
+
+@dataclass(frozen=True)
+class View:
+    """A camera direction: from the origin towards the camera.
+
+    ``azimuth`` turns about ``+y`` from the front (``+z``) towards ``+x``; ``elevation`` lifts
+    towards ``+y``; both in degrees. At ``elevation = 90`` (top) the image's up is ``-z``.
+    """
+
+    name: str
+    azimuth: float
+    elevation: float
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Unit vector from the origin to the camera, (3,) float64."""
+        az, el = math.radians(self.azimuth), math.radians(self.elevation)
+        return np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+
+    @property
+    def up(self) -> np.ndarray:
+        """The world direction that appears upward in the image, (3,) float64."""
+        if abs(self.elevation) < 89.0:
+            return np.array([0.0, 1.0, 0.0])
+        az = math.radians(self.azimuth)
+        return -np.array([math.sin(az), 0.0, math.cos(az)]) * math.copysign(1.0, self.elevation)
+
+
+#: Fixed camera presets. ``three_quarter`` is the view of the paper's collages: front-right
+#: and from above, so seat, back and legs of a chair are all visible.
+VIEWS = {
+    v.name: v
+    for v in (
+        View("three_quarter", azimuth=35.0, elevation=25.0),
+        View("front", azimuth=0.0, elevation=0.0),
+        View("side", azimuth=90.0, elevation=0.0),
+        View("top", azimuth=0.0, elevation=90.0),
+    )
+}
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Camera-to-world pose (4, 4) float64 of an OpenGL camera (looks along its ``-z``)."""
+    eye, target, up = (np.asarray(a, dtype=np.float64) for a in (eye, target, up))
+    back = eye - target
+    back /= np.linalg.norm(back)
+    right = np.cross(up, back)
+    if np.linalg.norm(right) < 1e-6:  # looking along ``up``: any perpendicular will do
+        right = np.cross([0.0, 0.0, 1.0] if abs(back[2]) < 0.9 else [1.0, 0.0, 0.0], back)
+    right /= np.linalg.norm(right)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, np.cross(back, right), back, eye
+    return pose
+
+
+# Light rig in the camera frame (+z towards the viewer): where each directional light comes
+# from and how strong it is. A white key from the upper left, a weaker fill from the
+# right and a rim light from above and behind, so edges stay readable against white.
+_LIGHTS = (
+    ((-1.0, 1.5, 0.8), 2.6),
+    ((1.2, 0.0, 0.8), 0.7),
+    ((0.2, 1.0, -1.0), 1.0),
+)
+_AMBIENT = (0.12, 0.12, 0.12)
+
+
+def _as_view(view: str | View) -> View:
+    if isinstance(view, View):
+        return view
+    try:
+        return VIEWS[view]
+    except KeyError:
+        raise ValueError(f"unknown view {view!r} (known: {', '.join(VIEWS)})") from None
+
+
+class Renderer:
+    """One offscreen GL context reused for many renders (making a context per image is slow).
+
+    Parameters
+    ----------
+    size : (H, W) of every image in pixels.
+    backend : ``"osmesa"`` or ``"egl"``; None reads ``$PAPER_REPRO_GL`` (default osmesa).
+    yfov : vertical field of view in degrees.
+    margin : fraction of the frame left around the unit cube's projection.
+
+    Raises
+    ------
+    RenderUnavailableError
+        when no context can be made, saying which library to install.
+    """
+
+    def __init__(self, size: tuple[int, int] = (512, 512), *, backend: str | None = None, yfov: float = 30.0,
+                 margin: float = 0.04):
+        self.size = (int(size[0]), int(size[1]))
+        self.yfov = float(yfov)
+        self.margin = float(margin)
+        self._pyrender = _pyrender(backend)
+        self._gl = _make_offscreen(backend, self.size[1], self.size[0])
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Free the GL context; the renderer cannot be used afterwards."""
+        if self._gl is not None:
+            self._gl.delete()
+            self._gl = None
+
+    def resize(self, size: tuple[int, int]) -> None:
+        """Change the image size (H, W) while keeping the context."""
+        self.size = (int(size[0]), int(size[1]))
+        self._gl.viewport_height, self._gl.viewport_width = self.size
+
+    def camera_distance(self, view: str | View = "three_quarter") -> float:
+        """Distance from the origin to the camera of ``view``: the closest at which every
+        corner of the unit cube (grown by ``margin``) projects inside the image."""
+        view = _as_view(view)
+        pose = look_at(view.direction, np.zeros(3), view.up)
+        corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * 3, indexing="ij")).reshape(3, -1).T * (1 + self.margin)
+        cam = corners @ pose[:3, :3]  # corner coordinates along the camera's right, up, back axes
+        ty = math.tan(math.radians(self.yfov) / 2)
+        tx = ty * self.size[1] / self.size[0]
+        # A corner at (x, y, b) is at depth d - b; it fits when |x| <= tx (d - b), |y| <= ty (d - b).
+        return float(np.max(cam[:, 2] + np.maximum(np.abs(cam[:, 0]) / tx, np.abs(cam[:, 1]) / ty)))
+
+    def camera_pose(self, view: str | View = "three_quarter") -> np.ndarray:
+        """Camera-to-world pose (4, 4) of ``view``, looking at the origin."""
+        view = _as_view(view)
+        return look_at(view.direction * self.camera_distance(view), np.zeros(3), view.up)
+
+    def render(
+        self,
+        mesh,
+        view: str | View = "three_quarter",
+        *,
+        color: Sequence[float] | None = None,
+        depth: bool = False,
+        smooth: bool | None = None,
+    ):
+        """Render ``mesh`` (a trimesh, world frame) from ``view`` on white.
+
+        Parameters
+        ----------
+        color : RGB floats in [0, 1]; default :data:`NEUTRAL_COLOR`.
+        depth : also return the depth image.
+        smooth : interpolate vertex normals; None smooths unless ``mesh.metadata`` asks for
+            flat shading (voxel cubes).
+
+        Returns
+        -------
+        color : (H, W, 3) uint8
+        depth : (H, W) float32, distance along the view axis in world units, 0 where empty
+            (only when ``depth=True``).
+        """
+        if self._gl is None:
+            raise RuntimeError("this Renderer was closed")
+        pr = self._pyrender
+        view = _as_view(view)
+        scene = pr.Scene(bg_color=_BACKGROUND, ambient_light=_AMBIENT)
+        if mesh is not None and len(mesh.faces) > 0:
+            rgb = tuple(float(c) for c in (color if color is not None else NEUTRAL_COLOR))
+            if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
+                raise ValueError(f"color must be three floats in [0, 1], got {color!r}")
+            material = pr.MetallicRoughnessMaterial(
+                baseColorFactor=(*rgb, 1.0), metallicFactor=0.0, roughnessFactor=0.65, doubleSided=True
+            )
+            if smooth is None:
+                smooth = not mesh.metadata.get("flat_shading", False)
+            scene.add(pr.Mesh.from_trimesh(mesh, material=material, smooth=bool(smooth)))
+        cam_pose = self.camera_pose(view)
+        distance = self.camera_distance(view)
+        scene.add(pr.PerspectiveCamera(yfov=math.radians(self.yfov), znear=0.05, zfar=distance + 2.0,
+                                       aspectRatio=self.size[1] / self.size[0]), pose=cam_pose)
+        for source, intensity in _LIGHTS:
+            # A directional light shines along its -z: place it at ``source`` looking at the camera's target.
+            eye = cam_pose[:3, :3] @ np.asarray(source)
+            light = pr.DirectionalLight(color=np.ones(3), intensity=intensity)
+            scene.add(light, pose=look_at(eye, np.zeros(3), view.up))
+        image, zbuf = self._gl.render(scene, flags=pr.RenderFlags.SKIP_CULL_FACES)
+        image = np.ascontiguousarray(image[..., :3], dtype=np.uint8)
+        return (image, np.asarray(zbuf, dtype=np.float32)) if depth else image
+
+
+_SHARED: dict[str, Renderer] = {}
+
+
+def render_mesh(
+    mesh,
+    view: str | View = "three_quarter",
+    size: tuple[int, int] = (512, 512),
+    *,
+    color: Sequence[float] | None = None,
+    depth: bool = False,
+    smooth: bool | None = None,
+    backend: str | None = None,
+):
+    """:meth:`Renderer.render` with one shared renderer per backend, resized as needed.
+
+    Returns ``(H, W, 3) uint8``, or ``(color, depth)`` with ``depth=True``.
+    """
+    name = select_platform(backend)
+    renderer = _SHARED.get(name)
+    if renderer is None:
+        renderer = _SHARED[name] = Renderer(size=size, backend=name)
+    elif renderer.size != tuple(size):
+        renderer.resize(size)
+    return renderer.render(mesh, view, color=color, depth=depth, smooth=smooth)
+
+
+def collage(
+    images,
+    ncols: int | None = None,
+    *,
+    row_labels: Sequence[str] | None = None,
+    col_labels: Sequence[str] | None = None,
+    cell_size: float = 2.0,
+    title: str | None = None,
+):
+    """Lay images out in a grid, as the paper's sample collages.
+
+    Parameters
+    ----------
+    images : rows of images ``[[(H, W, 3) uint8, ...], ...]``, or a flat sequence cut into
+        rows of ``ncols`` (default: one row per row label, else a square-ish grid).
+    row_labels, col_labels : written left of each row and above each column.
+    cell_size : inches per image.
+
+    Returns
+    -------
+    matplotlib.figure.Figure with ``rows * cols`` axes (empty cells stay blank); not saved.
+    """
+    rows = _as_rows(images, ncols, None if row_labels is None else len(row_labels))
+    nrows, ncols = len(rows), max(len(r) for r in rows)
+    if row_labels is not None and len(row_labels) != nrows:
+        raise ValueError(f"{len(row_labels)} row labels for {nrows} rows")
+    if col_labels is not None and len(col_labels) != ncols:
+        raise ValueError(f"{len(col_labels)} column labels for {ncols} columns")
+    from matplotlib.figure import Figure
+
+    aspect = rows[0][0].shape[0] / rows[0][0].shape[1]
+    fig = Figure(figsize=(cell_size * ncols, cell_size * aspect * nrows + (0.4 if title else 0.0)), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    for i, ax_row in enumerate(axes):
+        for j, ax in enumerate(ax_row):
+            ax.set_xticks([])
+            ax.set_yticks([])
+            for spine in ax.spines.values():
+                spine.set_visible(False)
+            if j < len(rows[i]):
+                ax.imshow(rows[i][j])
+            if row_labels is not None and j == 0:
+                ax.set_ylabel(row_labels[i])
+            if col_labels is not None and i == 0:
+                ax.set_title(col_labels[j])
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def strip(images: Sequence[np.ndarray], labels: Sequence[str] | None = None, *, cell_size: float = 1.6,
+          title: str | None = None):
+    """One row of images (an interpolation or arithmetic sequence), labels under each.
+
+    Returns a matplotlib Figure with ``len(images)`` axes; not saved.
+    """
+    images = list(images)
+    if labels is not None and len(labels) != len(images):
+        raise ValueError(f"{len(labels)} labels for {len(images)} images")
+    fig = collage([images], cell_size=cell_size, title=title)
+    if labels is not None:
+        for ax, label in zip(fig.axes, labels):
+            ax.set_xlabel(label)
+    return fig
+
+
+def _as_rows(images, ncols: int | None, nrows: int | None) -> list[list[np.ndarray]]:
+    items = list(images)
+    if not items:
+        raise ValueError("no images to lay out")
+    if all(isinstance(r, (list, tuple)) for r in items):
+        return [list(r) for r in items]
+    if isinstance(images, np.ndarray) and images.ndim == 5:  # (rows, cols, H, W, 3)
+        return [list(r) for r in images]
+    n = len(items)
+    if ncols is None:
+        ncols = math.ceil(n / nrows) if nrows else math.ceil(math.sqrt(n))
+    return [items[k : k + ncols] for k in range(0, n, ncols)]

@@ -1,0 +1,594 @@
+"""From latent vectors to fields, meshes and images: the paper's test-time pipeline (Sec. 4.4).
+
+.. math:: S = \\sigma(L(z)) + H(\\sigma(L(z))), \\qquad z \\sim U[-1, 1]^{200}
+
+:class:`Sampler` runs it batched and keeps every stage, because the figures show them side
+by side: ``raw = L(z)``, ``low = sigma(raw)``, ``detail = H(low)`` and ``final = low +
+detail``. :class:`VoxelSampler` draws the voxel 3D-GAN baseline the same way.
+
+Mirror symmetry
+    The paper "enforces mirror symmetry at test time" without saying how. The default here,
+    ``"average"``, replaces a field by ``(f + mirror(f)) / 2``: the orthogonal projection onto
+    symmetric fields, so it changes each half as little as possible. ``"copy"`` writes the
+    ``x < 0`` half's mirror image over the ``x > 0`` half, as the original code did (any
+    defect of the kept half is duplicated). The mirror is ``x -> -x``, array axis
+    :data:`paper_repro.grid.SYMMETRY_AXIS`, exact on the cell-centred grid. Both modes are
+    linear, and they are applied to every stage after the networks ran (the networks see the
+    paper's unsymmetrised data flow), so ``final == low + detail`` still holds exactly.
+
+Example
+-------
+>>> from paper_repro.paths import checkpoint_dir
+>>> lfg, hfg = checkpoint_dir("cpu", "chair", "lfg"), checkpoint_dir("cpu", "chair", "hfg")
+>>> sampler = Sampler.from_checkpoints(lfg, hfg)          # doctest: +SKIP
+>>> stages = sampler.sample(16, seed=0)                  # doctest: +SKIP
+>>> stages.final.shape, stages.final.dtype               # doctest: +SKIP
+((16, 32, 32, 32), dtype('float32'))
+>>> mesh = stages.mesh(0)  # a trimesh.Trimesh in the unit cube    # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+from .config import CATEGORIES, Profile
+from .grid import SYMMETRY_AXIS
+from .io import atomic_path, atomic_save_npy, atomic_write_json
+from .mesh import MESH_FORMATS, EmptySurfaceError, export_mesh, field_to_mesh, voxels_to_mesh
+from .models.lfg import sample_z
+from .paths import BUILD_DIR, checkpoint_dir, git_revision
+from .spectral import lowpass
+
+__all__ = [
+    "SYMMETRY_MODES",
+    "INTERPOLATIONS",
+    "STAGES",
+    "Stages",
+    "symmetrize",
+    "interpolate_latents",
+    "latent_arithmetic",
+    "Sampler",
+    "VoxelSampler",
+    "resolve_checkpoints",
+    "write_samples",
+    "add_arguments",
+    "run_cli",
+]
+
+SYMMETRY_MODES = ("average", "copy", "none")
+INTERPOLATIONS = ("linear", "slerp")
+#: Stage names in pipeline order (``detail`` is None without an HFG, or for the voxel model).
+STAGES = ("raw", "low", "detail", "final")
+
+
+# --------------------------------------------------------------------------- field helpers
+def symmetrize(field, axis: int = SYMMETRY_AXIS, mode: str = "average"):
+    """Make ``field`` mirror-symmetric about the grid's mid-plane normal to ``axis``.
+
+    Parameters
+    ----------
+    field : numpy array or torch tensor ``(..., R, R, R)`` (the last three axes are x, y, z).
+    axis : spatial axis 0, 1 or 2 (default: x, :data:`~paper_repro.grid.SYMMETRY_AXIS`).
+    mode : ``"average"`` (``(f + mirror f) / 2``), ``"copy"`` (the low-index half, ``x < 0``,
+        mirrored onto the other; an odd grid's middle slice is kept) or ``"none"``.
+
+    Returns
+    -------
+    Same type, shape and dtype; exactly symmetric: ``flip(out, axis) == out``.
+    """
+    if mode not in SYMMETRY_MODES:
+        raise ValueError(f"symmetry must be one of {SYMMETRY_MODES}, got {mode!r}")
+    if axis not in (0, 1, 2):
+        raise ValueError(f"axis must be a spatial axis 0, 1 or 2, got {axis}")
+    if mode == "none":
+        return field
+    dim = field.ndim - 3 + axis
+    is_torch = isinstance(field, torch.Tensor)
+    mirrored = torch.flip(field, (dim,)) if is_torch else np.flip(field, dim)
+    if mode == "average":
+        return (field + mirrored) / 2
+    n = field.shape[dim]
+    shape = [1] * field.ndim
+    shape[dim] = n
+    upper = (np.arange(n) >= (n + 1) // 2).reshape(shape)  # the x > 0 half
+    if is_torch:
+        return torch.where(torch.as_tensor(upper, device=field.device), mirrored, field)
+    return np.where(upper, mirrored, field)
+
+
+def interpolate_latents(z0, z1, n: int, method: str = "linear") -> torch.Tensor:
+    """``n`` latent vectors from ``z0`` to ``z1``, both ends included.
+
+    Parameters
+    ----------
+    z0, z1 : (z_dim,) arrays or tensors.
+    n : number of steps, >= 2.
+    method : ``"linear"`` (the paper's; stays inside the cube ``[-1, 1]^d``) or ``"slerp"``
+        (great-circle interpolation of the direction, White 2016; it can leave the cube
+        slightly, since the prior is uniform, not Gaussian). Falls back to linear for
+        (anti)parallel ends.
+
+    Returns
+    -------
+    (n, z_dim) float32 tensor on the CPU; row 0 is ``z0`` and row ``n - 1`` is ``z1`` exactly.
+    """
+    if method not in INTERPOLATIONS:
+        raise ValueError(f"method must be one of {INTERPOLATIONS}, got {method!r}")
+    if n < 2:
+        raise ValueError(f"an interpolation needs n >= 2 steps, got {n}")
+    a = torch.as_tensor(z0, dtype=torch.float64).flatten().cpu()
+    b = torch.as_tensor(z1, dtype=torch.float64).flatten().cpu()
+    if a.shape != b.shape:
+        raise ValueError(f"z0 and z1 differ in shape: {tuple(a.shape)} vs {tuple(b.shape)}")
+    t = torch.linspace(0.0, 1.0, n, dtype=torch.float64)[:, None]
+    wa, wb = 1.0 - t, t
+    if method == "slerp":
+        cos = torch.dot(a, b) / (a.norm() * b.norm()).clamp_min(1e-12)
+        omega = torch.arccos(cos.clamp(-1.0, 1.0))
+        if math.sin(float(omega)) > 1e-6:
+            wa, wb = torch.sin((1.0 - t) * omega) / torch.sin(omega), torch.sin(t * omega) / torch.sin(omega)
+    out = (wa * a + wb * b).float()
+    out[0], out[-1] = a.float(), b.float()
+    return out
+
+
+def latent_arithmetic(a, b, c) -> torch.Tensor:
+    """``a - b + c`` (the paper's shape arithmetic), float32 CPU tensor of the broadcast shape."""
+    a, b, c = (torch.as_tensor(v, dtype=torch.float32).cpu() for v in (a, b, c))
+    return a - b + c
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class Stages:
+    """Every stage of a batch of samples, on the host.
+
+    Attributes
+    ----------
+    z : (B, z_dim) float32, the latent vectors.
+    raw : (B, R, R, R) float32, the generator's output (LFG: tanh-scaled SDF, positive inside;
+        voxel baseline: sigmoid occupancy).
+    low : (B, R, R, R) float32, ``lowpass(raw)`` (None for the voxel baseline).
+    detail : (B, R, R, R) float32, the HFG's high frequencies ``H(low)`` (None without HFG).
+    final : (B, R, R, R) float32, ``low + detail`` (``low`` without HFG, ``raw`` for voxels).
+    kind : ``"sdf"`` or ``"voxel"``: how :meth:`mesh` turns a field into a surface.
+    symmetry : the mode applied to every stage (see the module docstring).
+    truncation : world distance that the SDF value 1 stands for (``clip(sdf / t, -1, 1)``).
+    """
+
+    z: np.ndarray
+    raw: np.ndarray
+    low: np.ndarray | None
+    detail: np.ndarray | None
+    final: np.ndarray
+    kind: str = "sdf"
+    symmetry: str = "average"
+    truncation: float = 0.25
+
+    def __len__(self) -> int:
+        return int(self.z.shape[0])
+
+    def stage(self, name: str) -> np.ndarray | None:
+        """The ``(B, R, R, R)`` array of stage ``name`` (one of :data:`STAGES`)."""
+        if name not in STAGES:
+            raise ValueError(f"unknown stage {name!r} (known: {', '.join(STAGES)})")
+        return getattr(self, name)
+
+    def select(self, index) -> Stages:
+        """The samples at ``index`` (int, slice or index array), batch axis kept."""
+        index = [index] if isinstance(index, (int, np.integer)) else index
+        pick = {n: None if getattr(self, n) is None else getattr(self, n)[index] for n in ("z", *STAGES)}
+        return dataclasses.replace(self, **pick)
+
+    def mesh(self, i: int, stage: str = "final", **mesh_kwargs):
+        """Surface of sample ``i`` at ``stage``: marching cubes for SDF stages
+        (:func:`~paper_repro.mesh.field_to_mesh`), cubes for the voxel baseline
+        (:func:`~paper_repro.mesh.voxels_to_mesh`). Keyword arguments go to that function.
+
+        Raises :class:`~paper_repro.mesh.EmptySurfaceError` for a field without surface.
+        """
+        field = self.stage(stage)
+        if field is None:
+            raise ValueError(f"stage {stage!r} was not computed for these samples")
+        if stage == "detail":
+            raise ValueError("the detail stage is a residual, not a shape; mesh 'low' or 'final'")
+        if self.kind == "voxel":
+            return voxels_to_mesh(field[i], **mesh_kwargs)
+        return field_to_mesh(field[i], **mesh_kwargs)
+
+    @staticmethod
+    def concat(parts: Sequence[Stages]) -> Stages:
+        """Join batches computed in chunks (same kind and settings)."""
+        first = parts[0]
+        join = {
+            n: None if getattr(first, n) is None else np.concatenate([getattr(p, n) for p in parts])
+            for n in ("z", *STAGES)
+        }
+        return dataclasses.replace(first, **join)
+
+
+# --------------------------------------------------------------------------- samplers
+def _host(x: torch.Tensor | None) -> np.ndarray | None:
+    """(B, 1, R, R, R) tensor -> (B, R, R, R) float32 numpy on the host."""
+    return None if x is None else x.detach().to("cpu", torch.float32).squeeze(1).numpy()
+
+
+class _LatentSampler:
+    """Shared batching, seeding and latent-space walks; subclasses define :meth:`_forward`."""
+
+    kind = "sdf"
+
+    def __init__(self, profile: Profile, z_dim: int, *, device, symmetry: str, batch_size: int):
+        if symmetry not in SYMMETRY_MODES:
+            raise ValueError(f"symmetry must be one of {SYMMETRY_MODES}, got {symmetry!r}")
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be positive, got {batch_size}")
+        self.profile = profile
+        self.z_dim = int(z_dim)
+        self.device = torch.device(device)
+        self.symmetry = symmetry
+        self.batch_size = int(batch_size)
+        self.meta: dict = {}  # checkpoint provenance, filled by the loaders
+
+    def _forward(self, z: torch.Tensor) -> dict[str, torch.Tensor | None]:  # pragma: no cover
+        """The networks' ``raw``, ``low``, ``detail`` stages for one chunk, (b, 1, R, R, R) each or None."""
+        raise NotImplementedError
+
+    def _final(self, out: dict[str, torch.Tensor | None]) -> torch.Tensor:  # pragma: no cover
+        """The final field from the symmetrised stages."""
+        raise NotImplementedError
+
+    def sample_z(self, n: int, seed: int) -> torch.Tensor:
+        """``(n, z_dim)`` float32 CPU latents ``U[-1, 1]`` from ``seed`` (same on any device)."""
+        return sample_z(n, self.z_dim, seed=seed)
+
+    def run(self, z) -> Stages:
+        """Every stage for the latents ``z`` (``(B, z_dim)``), in chunks of ``batch_size``."""
+        z = torch.as_tensor(z, dtype=torch.float32)
+        if z.ndim != 2 or z.shape[1] != self.z_dim:
+            raise ValueError(f"z must be (B, {self.z_dim}), got {tuple(z.shape)}")
+        parts = []
+        with torch.inference_mode():
+            for start in range(0, z.shape[0], self.batch_size):
+                chunk = z[start : start + self.batch_size]
+                out = self._forward(chunk.to(self.device))
+                out = {k: None if v is None else symmetrize(v, SYMMETRY_AXIS, self.symmetry) for k, v in out.items()}
+                final = self._final(out)
+                parts.append(
+                    Stages(
+                        z=chunk.cpu().numpy(), raw=_host(out["raw"]), low=_host(out["low"]),
+                        detail=_host(out["detail"]), final=_host(final), kind=self.kind,
+                        symmetry=self.symmetry, truncation=float(self.profile.data.truncation),
+                    )
+                )
+        if not parts:
+            raise ValueError("z is empty")
+        return Stages.concat(parts)
+
+    def sample(self, n: int, seed: int = 0) -> Stages:
+        """``n`` samples from the latents of ``seed``."""
+        return self.run(self.sample_z(n, seed))
+
+    def interpolate(self, z0, z1, n: int = 9, method: str = "linear") -> Stages:
+        """Samples along :func:`interpolate_latents` (the paper's morphing strip has 9)."""
+        return self.run(interpolate_latents(z0, z1, n, method))
+
+    def arithmetic(self, a, b, c) -> Stages:
+        """Samples of ``a``, ``b``, ``c`` and ``a - b + c`` (rows 0 to 3), for one arithmetic figure."""
+        a, b, c = (torch.as_tensor(v, dtype=torch.float32).reshape(1, -1) for v in (a, b, c))
+        return self.run(torch.cat([a, b, c, latent_arithmetic(a, b, c)]))
+
+
+def _eval_on(module: nn.Module, device: torch.device) -> nn.Module:
+    return module.to(device).eval()
+
+
+class Sampler(_LatentSampler):
+    """LFG (+ optional HFG) sampling with the paper's low-pass between them.
+
+    Parameters
+    ----------
+    lfg : ``z (B, z_dim) -> (B, 1, R, R, R)`` tanh field.
+    hfg : ``low (B, 1, R, R, R) -> detail (B, 1, R, R, R)``, or None for LFG-only samples
+        (then ``final = low``).
+    profile : gives the low-pass (``spectral.cutoff``, ``spectral.mask``, which must be the
+        HFG's training split), ``data.truncation`` and ``lfg.z_dim``.
+    device : where the networks run; results always come back to the host.
+    symmetry : one of :data:`SYMMETRY_MODES` (paper: enforced; default ``"average"``).
+    batch_size : latents per forward pass.
+    """
+
+    kind = "sdf"
+
+    def __init__(self, lfg: nn.Module, hfg: nn.Module | None = None, *, profile: Profile, device="cpu",
+                 symmetry: str = "average", batch_size: int = 8):
+        super().__init__(profile, profile.lfg.z_dim, device=device, symmetry=symmetry, batch_size=batch_size)
+        self.lfg = _eval_on(lfg, self.device)
+        self.hfg = None if hfg is None else _eval_on(hfg, self.device)
+        self.cutoff = profile.spectral.cutoff
+        self.mask = profile.spectral.mask
+
+    def _forward(self, z: torch.Tensor) -> dict[str, torch.Tensor | None]:
+        raw = self.lfg(z)  # (b, 1, R, R, R)
+        low = lowpass(raw, self.cutoff, self.mask)
+        detail = None if self.hfg is None else self.hfg(low)
+        return {"raw": raw, "low": low, "detail": detail}
+
+    def _final(self, out: dict[str, torch.Tensor | None]) -> torch.Tensor:
+        return out["low"] if out["detail"] is None else out["low"] + out["detail"]
+
+    @classmethod
+    def from_checkpoints(cls, lfg_path, hfg_path=None, *, device="cpu", symmetry: str = "average",
+                         batch_size: int = 8) -> Sampler:
+        """Load the generators with :func:`paper_repro.checkpoint.load_generator`.
+
+        The low-pass comes from the HFG's profile (the split it was trained on); the LFG's
+        and HFG's resolution, latent size and truncation must agree.
+        """
+        from .checkpoint import load_generator
+
+        lfg, lfg_profile, lfg_meta = load_generator(lfg_path, "lfg", device)
+        hfg, profile = None, lfg_profile
+        meta = {"lfg": lfg_meta}
+        if hfg_path is not None:
+            hfg, hfg_profile, meta["hfg"] = load_generator(hfg_path, "hfg", device)
+            for what in ("resolution", "truncation"):
+                a, b = getattr(lfg_profile.data, what), getattr(hfg_profile.data, what)
+                if a != b:
+                    raise ValueError(f"LFG ({lfg_path}) and HFG ({hfg_path}) disagree on data.{what}: {a} vs {b}")
+            profile = dataclasses.replace(lfg_profile, spectral=hfg_profile.spectral)
+        sampler = cls(lfg, hfg, profile=profile, device=device, symmetry=symmetry, batch_size=batch_size)
+        sampler.meta = meta
+        return sampler
+
+
+class VoxelSampler(_LatentSampler):
+    """The voxel 3D-GAN baseline: ``z -> (B, 1, R, R, R)`` sigmoid occupancy, meshed as cubes.
+
+    Its symmetry defaults to ``"none"``, the baseline as published; ask for ``"average"`` to
+    compare like with like.
+    """
+
+    kind = "voxel"
+
+    def __init__(self, generator: nn.Module, *, profile: Profile, device="cpu", symmetry: str = "none",
+                 batch_size: int = 8):
+        super().__init__(profile, profile.voxel.z_dim, device=device, symmetry=symmetry, batch_size=batch_size)
+        self.generator = _eval_on(generator, self.device)
+
+    def _forward(self, z: torch.Tensor) -> dict[str, torch.Tensor | None]:
+        return {"raw": self.generator(z), "low": None, "detail": None}
+
+    def _final(self, out: dict[str, torch.Tensor | None]) -> torch.Tensor:
+        return out["raw"]
+
+    @classmethod
+    def from_checkpoint(cls, path, *, device="cpu", symmetry: str = "none", batch_size: int = 8) -> VoxelSampler:
+        """Load the baseline with :func:`paper_repro.checkpoint.load_generator`."""
+        from .checkpoint import load_generator
+
+        generator, profile, meta = load_generator(path, "voxel", device)
+        sampler = cls(generator, profile=profile, device=device, symmetry=symmetry, batch_size=batch_size)
+        sampler.meta = {"voxel": meta}
+        return sampler
+
+
+# --------------------------------------------------------------------------- writing results
+def resolve_checkpoints(category: str, *, profile: str = "cpu", checkpoint: str | os.PathLike | None = None,
+                        lfg: str | os.PathLike | None = None, hfg: str | os.PathLike | None = None,
+                        model: str = "sdf", use_hfg: bool = True) -> dict[str, Path | None]:
+    """Where each model of a run lives: ``{"lfg": ..., "hfg": ...}`` or ``{"voxel": ...}``.
+
+    ``checkpoint`` is a category folder (``checkpoints/<profile>/<category>``, holding
+    ``lfg/``, ``hfg/``, ``voxel/``); without it the shipped ``checkpoints/<profile>/<category>``
+    is used. ``lfg`` / ``hfg`` name a model's folder or file directly and win over both.
+    """
+    root = Path(checkpoint) if checkpoint is not None else checkpoint_dir(profile, category, "lfg").parent
+    if model == "voxel":
+        return {"voxel": Path(lfg) if lfg is not None else root / "voxel"}
+    found = {"lfg": Path(lfg) if lfg is not None else root / "lfg", "hfg": None}
+    if use_hfg:
+        found["hfg"] = Path(hfg) if hfg is not None else root / "hfg"
+    for kind, path in found.items():
+        if path is not None and not path.exists():
+            hint = " (or pass --no-hfg for LFG-only samples)" if kind == "hfg" else ""
+            raise FileNotFoundError(f"no {kind} checkpoint at {path}{hint}")
+    return found
+
+
+def write_samples(
+    sampler: _LatentSampler,
+    z,
+    out_dir: str | os.PathLike,
+    *,
+    formats: Sequence[str] = ("obj", "png"),
+    stages: Sequence[str] = ("final",),
+    save_fields: bool = False,
+    mesh_kwargs: dict | None = None,
+    view: str = "three_quarter",
+    size: tuple[int, int] = (512, 512),
+    backend: str | None = None,
+    progress: bool = True,
+    meta: dict | None = None,
+) -> dict:
+    """Sample ``z`` and write, per sample ``i`` and stage ``s``: ``{i:03d}_{s}.{fmt}`` meshes,
+    ``{i:03d}_{s}.png`` renders and (``save_fields``) ``{i:03d}_{s}.npy`` fields for every
+    stage; plus ``z.npy`` and ``samples.json`` (settings, git revision, timings, empty surfaces).
+
+    Everything is written atomically. A sample whose field has no surface is listed under
+    ``"empty"`` in ``samples.json`` and gets no mesh or image. Returns that manifest.
+    """
+    from tqdm import tqdm
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    mesh_formats = [f for f in formats if f != "png"]
+    unknown = sorted(set(mesh_formats) - set(MESH_FORMATS))
+    if unknown:
+        raise ValueError(f"unknown output format {unknown[0]!r} (known: png, {', '.join(MESH_FORMATS)})")
+    z = torch.as_tensor(z, dtype=torch.float32)
+    atomic_save_npy(out / "z.npy", z.numpy())
+    renderer = None
+    if "png" in formats:
+        from .render import Renderer
+
+        renderer = Renderer(size=size, backend=backend)
+    mesh_kwargs = dict(mesh_kwargs or {})
+    if sampler.kind == "voxel":
+        mesh_kwargs = {}  # cubes take no smoothing options
+    empty: list[dict] = []
+    seconds = {"generate": 0.0, "mesh": 0.0, "render": 0.0}
+    bar = tqdm(total=z.shape[0], desc="sampling", unit="shape", disable=not progress)
+    try:
+        for start in range(0, z.shape[0], sampler.batch_size):
+            t0 = time.perf_counter()
+            batch = sampler.run(z[start : start + sampler.batch_size])
+            seconds["generate"] += time.perf_counter() - t0
+            for j in range(len(batch)):
+                i = start + j
+                if save_fields:
+                    for name in STAGES:
+                        field = batch.stage(name)
+                        if field is not None:
+                            atomic_save_npy(out / f"{i:03d}_{name}.npy", field[j])
+                for name in stages:
+                    if batch.stage(name) is None:
+                        continue
+                    t0 = time.perf_counter()
+                    try:
+                        mesh = batch.mesh(j, name, **mesh_kwargs)
+                    except EmptySurfaceError as exc:
+                        empty.append({"index": i, "stage": name, "reason": str(exc)})
+                        continue
+                    for fmt in mesh_formats:
+                        export_mesh(mesh, out / f"{i:03d}_{name}.{fmt}")
+                    seconds["mesh"] += time.perf_counter() - t0
+                    if renderer is not None:
+                        t0 = time.perf_counter()
+                        _save_png(out / f"{i:03d}_{name}.png", renderer.render(mesh, view))
+                        seconds["render"] += time.perf_counter() - t0
+                bar.update(1)
+    finally:
+        bar.close()
+        if renderer is not None:
+            renderer.close()
+    manifest = {
+        "kind": sampler.kind,
+        "n": int(z.shape[0]),
+        "symmetry": sampler.symmetry,
+        "profile": sampler.profile.name,
+        "resolution": sampler.profile.data.resolution,
+        "truncation": sampler.profile.data.truncation,
+        "spectral": dataclasses.asdict(sampler.profile.spectral) if sampler.kind == "sdf" else None,
+        "stages": list(stages),
+        "formats": list(formats),
+        "view": view,
+        "size": list(size),
+        "mesh": mesh_kwargs,
+        "device": str(sampler.device),
+        "git_revision": git_revision(),
+        "seconds": {k: round(v, 3) for k, v in seconds.items()},
+        "empty": empty,
+        "checkpoints": sampler.meta,
+        **dict(meta or {}),
+    }
+    atomic_write_json(out / "samples.json", manifest)
+    return manifest
+
+
+def _save_png(path: Path, image: np.ndarray) -> None:
+    from PIL import Image
+
+    with atomic_path(path) as tmp:
+        Image.fromarray(image).save(tmp, format="PNG")
+
+
+# --------------------------------------------------------------------------- command line
+def _csv(choices: Sequence[str]) -> Callable[[str], list[str]]:
+    def parse(text: str) -> list[str]:
+        items = [t.strip().lower() for t in text.split(",") if t.strip()]
+        bad = [t for t in items if t not in choices]
+        if bad or not items:
+            raise argparse.ArgumentTypeError(f"expected a comma-separated subset of {', '.join(choices)}, got {text!r}")
+        return items
+
+    return parse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``paper-repro sample``."""
+    parser.add_argument("--class", dest="category", choices=CATEGORIES, default="chair", help="shape class")
+    parser.add_argument("--model", choices=("sdf", "voxel"), default="sdf",
+                        help="our LFG+HFG (sdf) or the voxel 3D-GAN baseline")
+    parser.add_argument("--profile", default="cpu",
+                        help="whose shipped checkpoints to use when --checkpoint is not given (default: cpu)")
+    parser.add_argument("--checkpoint", type=Path, help="category folder holding lfg/, hfg/ (and voxel/)")
+    parser.add_argument("--lfg", type=Path, help="LFG (or, with --model voxel, baseline) run folder or file")
+    parser.add_argument("--hfg", type=Path, help="HFG run folder or file")
+    parser.add_argument("--no-hfg", action="store_true", help="LFG only: final = lowpass(LFG(z))")
+    parser.add_argument("--n", type=int, default=16, help="number of shapes")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the latent vectors")
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto (cuda when present)")
+    parser.add_argument("--symmetry", choices=SYMMETRY_MODES, default=None,
+                        help="mirror symmetry about x = 0 (default: average; none for the voxel baseline)")
+    parser.add_argument("--out", type=Path, help="output folder (default build/samples/<profile>/<class>/<model>)")
+    parser.add_argument("--save-fields", action="store_true", help="also write every stage's field as .npy")
+    parser.add_argument("--formats", type=_csv(("png", *MESH_FORMATS)), default=["obj", "png"],
+                        help="comma-separated: png and mesh formats obj, ply, stl, glb (default obj,png)")
+    parser.add_argument("--stages", type=_csv(("raw", "low", "final")), default=["final"],
+                        help="which stages to mesh and render (default final)")
+    parser.add_argument("--view", default="three_quarter", help="camera preset of paper_repro.render.VIEWS")
+    parser.add_argument("--size", type=int, default=512, help="image side in pixels")
+    parser.add_argument("--smooth-steps", type=int, default=5, help="Taubin smoothing iterations (0: none)")
+    parser.add_argument("--largest-component", action="store_true", help="drop all but the largest piece")
+    parser.add_argument("--gl", choices=("osmesa", "egl"), default=None,
+                        help="offscreen GL backend (default $PAPER_REPRO_GL or osmesa)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def run_cli(args: argparse.Namespace) -> int:
+    """``paper-repro sample``: a thin wrapper over :class:`Sampler` and :func:`write_samples`."""
+    device = _device(args.device)
+    try:
+        paths = resolve_checkpoints(args.category, profile=args.profile, checkpoint=args.checkpoint, lfg=args.lfg,
+                                    hfg=args.hfg, model=args.model, use_hfg=not args.no_hfg)
+    except FileNotFoundError as exc:
+        print(f"paper-repro sample: {exc}", file=sys.stderr)
+        return 2
+    if args.model == "voxel":
+        sampler = VoxelSampler.from_checkpoint(paths["voxel"], device=device, symmetry=args.symmetry or "none",
+                                               batch_size=args.batch_size)
+    else:
+        sampler = Sampler.from_checkpoints(paths["lfg"], paths["hfg"], device=device,
+                                           symmetry=args.symmetry or "average", batch_size=args.batch_size)
+    out = args.out or BUILD_DIR / "samples" / args.profile / args.category / args.model
+    manifest = write_samples(
+        sampler, sampler.sample_z(args.n, args.seed), out,
+        formats=args.formats, stages=args.stages, save_fields=args.save_fields,
+        mesh_kwargs={"smooth_steps": args.smooth_steps,
+                     "components": "largest" if args.largest_component else "all"},
+        view=args.view, size=(args.size, args.size), backend=args.gl, progress=not args.quiet,
+        meta={"seed": args.seed, "category": args.category},
+    )
+    missing = f" ({len(manifest['empty'])} without surface)" if manifest["empty"] else ""
+    print(f"wrote {manifest['n']} samples to {out}{missing}")
+    return 0

@@ -1,0 +1,121 @@
+"""Offscreen renders checked by coverage, position and depth, never pixel by pixel.
+
+Rendering tests are skipped, with the reason, where no offscreen GL context can be made.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from paper_repro import render
+from paper_repro.render import VIEWS, Renderer, collage, gl_unavailable_reason, render_mesh, select_platform, strip
+
+GL_REASON = gl_unavailable_reason()
+needs_gl = pytest.mark.skipif(GL_REASON is not None, reason=f"no offscreen GL: {GL_REASON}")
+
+H, W = 128, 160  # not square: catches width/height mix-ups
+
+
+def foreground(image):
+    return (image < 245).any(axis=2)
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    if GL_REASON is not None:
+        pytest.skip(f"no offscreen GL: {GL_REASON}")
+    with Renderer(size=(H, W)) as r:
+        yield r
+
+
+@pytest.mark.render
+@needs_gl
+@pytest.mark.parametrize("view", list(VIEWS))
+def test_sphere_position_coverage_depth(renderer, view):
+    radius = 0.4
+    image, depth = renderer.render(trimesh.creation.icosphere(subdivisions=4, radius=radius), view, depth=True)
+    assert image.shape == (H, W, 3) and image.dtype == np.uint8
+    mask = foreground(image)
+    rows, cols = np.nonzero(mask)
+    assert abs(rows.mean() - (H - 1) / 2) < 2 and abs(cols.mean() - (W - 1) / 2) < 2
+    # Projected disc of a sphere at distance d: tan(asin(r / d)) / tan(yfov / 2) half-heights.
+    d = renderer.camera_distance(view)
+    disc = math.tan(math.asin(radius / d)) / math.tan(math.radians(renderer.yfov) / 2) * H / 2
+    assert mask.mean() == pytest.approx(math.pi * disc**2 / (H * W), rel=0.08)
+    assert np.all(depth[~mask] == 0)
+    seen = depth[mask & (depth > 0)]
+    assert seen.min() == pytest.approx(d - radius, rel=0.01)
+    assert seen.max() <= d + 1e-3  # only the near hemisphere is visible
+    assert image[mask].mean() < 230 and image[~mask].min() >= 250  # lit grey on white
+
+
+@pytest.mark.render
+@needs_gl
+@pytest.mark.parametrize("view", list(VIEWS))
+def test_unit_cube_is_framed_not_clipped(renderer, view):
+    image = renderer.render(trimesh.creation.box(extents=(1.0, 1.0, 1.0)), view)
+    mask = foreground(image)
+    border = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
+    assert not border.any()
+    assert mask.mean() > 0.3  # fills the frame, not a speck
+
+
+@pytest.mark.render
+@needs_gl
+def test_reuse_colour_empty_and_resize(renderer):
+    red = renderer.render(trimesh.creation.icosphere(radius=0.3), "front", color=(0.8, 0.1, 0.1))
+    mask = foreground(red)
+    assert (red[mask][:, 0].astype(int) - red[mask][:, 2]).mean() > 40
+    blank, depth = renderer.render(trimesh.Trimesh(), "front", depth=True)
+    assert blank.min() >= 250 and not depth.any()
+    assert render_mesh(trimesh.creation.box(), size=(64, 48)).shape == (64, 48, 3)
+    assert render_mesh(trimesh.creation.box(), size=(32, 32)).shape == (32, 32, 3)
+    with pytest.raises(ValueError, match="unknown view"):
+        renderer.render(trimesh.creation.box(), "sideways")
+
+
+@pytest.mark.render
+@needs_gl
+def test_flat_shaded_voxels_render(renderer):
+    from paper_repro.mesh import voxels_to_mesh
+
+    occupancy = np.zeros((8, 8, 8), bool)
+    occupancy[2:6, 1:7, 3:5] = True
+    image = renderer.render(voxels_to_mesh(occupancy))
+    assert 0.05 < foreground(image).mean() < 0.6
+
+
+def test_platform_is_fixed_once():
+    with pytest.raises(ValueError, match="unknown GL backend"):
+        select_platform("vulkan")
+    if "OpenGL" not in sys.modules:
+        pytest.skip("PyOpenGL not imported in this process, so its platform is not fixed yet")
+    current = select_platform()
+    other = "egl" if current == "osmesa" else "osmesa"
+    with pytest.raises(render.RenderUnavailableError, match="already imported"):
+        select_platform(other)
+
+
+def test_collage_and_strip_layout():
+    images = [np.full((20, 30, 3), 40 * i, np.uint8) for i in range(5)]
+    fig = collage(images, ncols=3, row_labels=["ours", "3D-GAN"], col_labels=["a", "b", "c"])
+    assert len(fig.axes) == 6
+    assert fig.axes[0].get_ylabel() == "ours" and fig.axes[2].get_title() == "c"
+    assert len(collage([images[:2], images[2:4]]).axes) == 4
+    fig = strip(images, labels=[f"t={t:.2f}" for t in np.linspace(0, 1, 5)])
+    assert len(fig.axes) == 5 and fig.axes[-1].get_xlabel() == "t=1.00"
+    with pytest.raises(ValueError, match="labels"):
+        strip(images, labels=["x"])
+
+
+def test_missing_gl_library_says_what_to_install(monkeypatch):
+    name = select_platform()
+    monkeypatch.setattr(render.ctypes.util, "find_library", lambda lib: None)
+    with pytest.raises(render.RenderUnavailableError, match="apt-get install") as err:
+        Renderer(size=(8, 8))
+    assert name in str(err.value).lower()
