@@ -1,22 +1,24 @@
-# What a 2-core CPU trains in about an hour per model: 32^3 grids, cutoff scaled with
-# resolution (4 at 32^3 keeps the same fraction of the spectrum as 8 at 64^3), narrower nets.
+# What a 2-core CPU trains in well under an hour per model (measured with
+# bench/train_step.py: ~0.6 s per LFG step at batch 16 on 2 cores).
+# 32^3 grids; the cutoff scales with resolution (4 at 32^3 keeps the same fraction of the
+# spectrum as the paper's 8 at 64^3); widths a quarter of the paper's, same depth per octave.
 data:
   resolution: 32
   count: 512
 spectral:
   cutoff: 4
 lfg:
-  channels: [256, 128, 64]
+  channels: [128, 64, 32]
 voxel:
-  channels: [256, 128, 64]
+  channels: [128, 64, 32]
 hfg:
   base_channels: 16
-  max_channels: 128
+  max_channels: 64
   depth: 3
   disc_channels: 16
   disc_layers: 2
 train:
-  batch_size: 32
+  batch_size: 16
   steps: 3000
-  checkpoint_every: 250
+  checkpoint_every: 200
   log_every: 10

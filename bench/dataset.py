@@ -1,0 +1,67 @@
+"""Dataset build throughput: procedural shapes per minute, at each resolution, all cores.
+
+    .venv/bin/python bench/dataset.py [--count 8] [--resolutions 32,64] [--workers N] [--json PATH]
+
+Builds ``count`` shapes of each class (chair, table, car) from scratch into a temporary folder
+with :func:`paper_repro.data.build.build_dataset`, the same code path as ``paper-repro data``:
+generation, normalisation, ``mesh_to_sdf``, atomic writes and the merge. Process start-up is
+included, so small counts understate the steady rate. Also prints the mean in-process time of
+one shape per class (generation + SDF only) to show where the time goes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+from paper_repro import geometry
+from paper_repro.data.build import build_dataset
+from paper_repro.data.procedural import CATEGORIES, make_shape
+
+
+def per_shape_seconds(category: str, resolution: int, n: int = 3) -> float:
+    """Mean seconds of generate + normalise + SDF for one shape, in this process."""
+    start = time.perf_counter()
+    for i in range(n):
+        shape = make_shape(category, 1000 + i)
+        vertices, _ = geometry.normalize_mesh(shape.vertices)
+        geometry.mesh_to_sdf(vertices, shape.faces, resolution)
+    return (time.perf_counter() - start) / n
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--count", type=int, default=8, help="shapes per class (default 8, i.e. 24 shapes)")
+    parser.add_argument("--resolutions", default="32,64")
+    parser.add_argument("--workers", type=int, default=None, help="default: all cores")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    workers = args.workers or len(os.sched_getaffinity(0))
+    rows = []
+    for r in (int(x) for x in args.resolutions.split(",")):
+        with tempfile.TemporaryDirectory(prefix=f"bench_dataset_r{r}_") as tmp:
+            start = time.perf_counter()
+            report = build_dataset("procedural", CATEGORIES, r, args.count, tmp, workers=workers, progress=False)
+            seconds = time.perf_counter() - start
+        n = sum(c.total for c in report.classes.values())
+        one = {c: per_shape_seconds(c, r) for c in CATEGORIES}
+        rows.append({"resolution": r, "shapes": n, "ok": report.ok, "workers": workers, "seconds": seconds,
+                     "shapes_per_minute": 60 * n / seconds, "seconds_per_shape_1proc": one})
+    print(f"\nprocedural dataset build, {platform.processor() or platform.machine()}, {os.cpu_count()} cores\n")
+    print("| R | shapes | workers | wall s | shapes / min | 1-process s/shape: chair, table, car |")
+    print("|---|---|---|---|---|---|")
+    for row in rows:
+        one = ", ".join(f"{row['seconds_per_shape_1proc'][c]:.2f}" for c in CATEGORIES)
+        print(f"| {row['resolution']} | {row['shapes']} | {row['workers']} | {row['seconds']:.1f} | "
+              f"{row['shapes_per_minute']:.0f} | {one} |")
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Retrain the shipped checkpoints from scratch: `make train` (PROFILE=cpu by default).
+#   checkpoints/train_all.sh [PROFILE]
+# Full run folders (checkpoint.pt with optimizer and RNG states, log.csv, config.yaml) go to
+# $PAPER_REPRO_RUNS (default build/runs/<profile>); every step resumes where it stopped.
+# What is shipped, per model, in checkpoints/<profile>/<class>/<kind>/: generator.pt
+# (float16 inference weights + resolved profile + dataset manifest hash + git revision),
+# config.yaml, log.csv and command.txt (the exact command that trained it).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+profile=${1:-cpu}
+py=${PYTHON:-.venv/bin/python}
+runs=${PAPER_REPRO_RUNS:-build/runs/$profile}
+# Order: what the figures need first (the LFG and HFG of the chair), then the rest.
+order=${TRAIN_ORDER:-"chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"}
+for item in $order; do
+  category=${item%%:*}; kind=${item##*:}
+  run="$runs/$category/$kind"
+  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" --resume --no-progress)
+  echo "== $(date +%T) ${cmd[*]}"
+  "${cmd[@]}"
+  ship="checkpoints/$profile/$category/$kind"
+  mkdir -p "$ship"
+  cp "$run/generator.pt" "$run/config.yaml" "$run/log.csv" "$ship/"
+  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR --resume" > "$ship/command.txt"
+done

@@ -1,0 +1,355 @@
+"""Training checkpoints and exported generator weights: writing, checking, loading.
+
+Two file formats, both plain ``torch.save`` archives that ``torch.load(path,
+weights_only=True)`` reads (only tensors, dicts, lists, tuples, numbers, strings, None):
+
+``checkpoint.pt`` (:data:`CHECKPOINT_FORMAT`), everything a run needs to continue bit for bit:
+
+=================  ==========================================================================
+``format``         ``"paper_repro.checkpoint"``; ``format_version`` (int)
+``kind``           ``"lfg"``, ``"hfg"`` or ``"voxel"``
+``step``           completed generator updates
+``generator``      G state dict (float32); ``discriminator`` D state dict
+``optimizer_g``    Adam state dicts; ``optimizer_d``
+``rng``            ``torch`` (uint8 tensor), ``cuda`` (list of uint8 tensors, empty without
+                   CUDA), ``numpy`` (dict: ``keys`` int64 tensor, ``pos``, ``has_gauss``,
+                   ``cached_gaussian``), ``python`` (dict: ``version``, ``state`` int64
+                   tensor, ``gauss_next``), ``z`` (the latent generator's state)
+``sampler``        data order: ``generator`` state, current ``perm``, ``cursor``, ``epoch``
+``skip``           discriminator-skip state: ``prev_accuracy``, ``skipped``, ``steps``
+``profile``        the resolved profile, :func:`paper_repro.config.profile_to_dict`
+``category``       shape class; ``manifest_hash`` of the dataset; ``git_rev``; ``seed``
+``world_size``     processes that trained it; ``fingerprints`` one parameter hash per rank
+``seconds``        training wall time so far
+=================  ==========================================================================
+
+``generator.pt`` (:data:`WEIGHTS_FORMAT`), small and inference-only: ``format``,
+``format_version``, ``kind``, ``generator`` (floating tensors cast to float16 by default),
+``profile``, ``category``, ``manifest_hash``, ``git_rev``, ``step``.
+
+A truncated, foreign or wrong-shape file raises :class:`CheckpointError` naming the file and
+the reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import random
+import zipfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+from torch import nn
+
+from .config import ConfigError, Profile, profile_from_dict
+from .io import atomic_path
+from .models import build_models
+
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "WEIGHTS_FORMAT",
+    "FORMAT_VERSION",
+    "CHECKPOINT_NAME",
+    "WEIGHTS_NAME",
+    "CheckpointError",
+    "capture_rng",
+    "restore_rng",
+    "save_checkpoint",
+    "load_checkpoint",
+    "check_resumable",
+    "load_module_state",
+    "state_fingerprint",
+    "export_weights",
+    "load_generator",
+]
+
+CHECKPOINT_FORMAT = "paper_repro.checkpoint"
+WEIGHTS_FORMAT = "paper_repro.weights"
+FORMAT_VERSION = 1
+CHECKPOINT_NAME = "checkpoint.pt"
+WEIGHTS_NAME = "generator.pt"
+
+_REQUIRED = {
+    CHECKPOINT_FORMAT: (
+        "kind", "step", "generator", "discriminator", "optimizer_g", "optimizer_d", "rng",
+        "sampler", "skip", "profile", "category", "manifest_hash", "git_rev", "seed",
+    ),
+    WEIGHTS_FORMAT: ("kind", "step", "generator", "profile", "manifest_hash", "git_rev"),
+}
+
+#: Profile entries that may change between a run and its resumption: how long it runs and how
+#: often it reports. Everything else changes the trajectory, so it must match.
+RESUMABLE_CHANGES = frozenset(
+    {"name", "train.steps", "train.checkpoint_every", "train.log_every", "train.num_threads"}
+)
+
+_ZIP_MAGIC = b"PK\x03\x04"  # torch.save writes a zip archive
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint or weights file is truncated, foreign, or does not fit the model."""
+
+
+# --------------------------------------------------------------------------- RNG states
+def capture_rng(generators: Mapping[str, torch.Generator]) -> dict[str, Any]:
+    """Every random state a training step reads, as tensors and plain values.
+
+    Parameters
+    ----------
+    generators : named ``torch.Generator`` objects owned by the run (e.g. ``{"z": gen}``).
+    """
+    _, keys, pos, has_gauss, cached = np.random.get_state()
+    py_version, py_state, py_gauss = random.getstate()
+    state = {
+        "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+        "numpy": {
+            "keys": torch.from_numpy(np.asarray(keys, dtype=np.int64)),
+            "pos": int(pos),
+            "has_gauss": int(has_gauss),
+            "cached_gaussian": float(cached),
+        },
+        "python": {
+            "version": int(py_version),
+            "state": torch.tensor(py_state, dtype=torch.int64),
+            "gauss_next": py_gauss,
+        },
+    }
+    for name, gen in generators.items():
+        state[name] = gen.get_state()
+    return state
+
+
+def restore_rng(state: Mapping[str, Any], generators: Mapping[str, torch.Generator]) -> None:
+    """Inverse of :func:`capture_rng`; CUDA states are restored when CUDA is present."""
+    torch.set_rng_state(state["torch"])
+    if state["cuda"] and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+    np_state = state["numpy"]
+    np.random.set_state(
+        ("MT19937", np_state["keys"].numpy().astype(np.uint32), np_state["pos"],
+         np_state["has_gauss"], np_state["cached_gaussian"])
+    )
+    py = state["python"]
+    random.setstate((py["version"], tuple(int(v) for v in py["state"].tolist()), py["gauss_next"]))
+    for name, gen in generators.items():
+        gen.set_state(state[name])
+
+
+# --------------------------------------------------------------------------- write / read
+def save_checkpoint(path: str | os.PathLike, payload: Mapping[str, Any]) -> Path:
+    """``torch.save`` ``payload`` atomically: a temporary file beside ``path``, fsync, rename.
+
+    A run killed while writing leaves the previous checkpoint intact.
+    """
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            torch.save(dict(payload), fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+    return path
+
+
+def _read(path: Path, map_location: Any) -> Any:
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint file")
+    with open(path, "rb") as fh:
+        head = fh.read(len(_ZIP_MAGIC))
+    if not head:
+        raise CheckpointError(f"{path}: truncated checkpoint (the file is empty)")
+    if head != _ZIP_MAGIC:
+        raise CheckpointError(
+            f"{path}: foreign file, not a torch.save archive (starts with {head!r}, expected {_ZIP_MAGIC!r})"
+        )
+    try:
+        return torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        lines = [ln.strip() for ln in str(exc).splitlines() if "Unsupported" in ln] or [type(exc).__name__]
+        first = lines[0].split(" was not an allowed")[0]
+        raise CheckpointError(
+            f"{path}: foreign checkpoint, it holds objects other than tensors and plain containers "
+            f"(refused by weights_only loading: {first})"
+        ) from None
+    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile) as exc:
+        raise CheckpointError(
+            f"{path}: truncated or corrupt checkpoint ({path.stat().st_size} bytes; torch.load: {exc})"
+        ) from None
+
+
+def _validate(obj: Any, path: Path, formats: tuple[str, ...], kind: str | None) -> dict[str, Any]:
+    if not isinstance(obj, dict):
+        raise CheckpointError(f"{path}: foreign checkpoint, it holds a {type(obj).__name__}, not a dict")
+    fmt = obj.get("format")
+    if fmt not in formats:
+        what = "has no 'format' key" if fmt is None else f"has format {fmt!r}"
+        keys = ", ".join(sorted(map(str, obj))[:8])
+        raise CheckpointError(
+            f"{path}: foreign checkpoint, it {what} (expected {' or '.join(map(repr, formats))}; keys: {keys})"
+        )
+    version = obj.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise CheckpointError(f"{path}: format_version {version!r} is not one this code reads (<= {FORMAT_VERSION})")
+    missing = [k for k in _REQUIRED[fmt] if k not in obj]
+    if missing:
+        raise CheckpointError(f"{path}: incomplete {fmt} file, missing keys {', '.join(missing)}")
+    if kind is not None and obj["kind"] != kind:
+        raise CheckpointError(f"{path}: wrong kind, it holds a {obj['kind']!r} model but {kind!r} was asked for")
+    return obj
+
+
+def load_checkpoint(path: str | os.PathLike, kind: str | None = None, *, map_location: Any = "cpu") -> dict[str, Any]:
+    """Read and check a full training checkpoint (``weights_only=True``).
+
+    Raises
+    ------
+    CheckpointError
+        when the file is missing, truncated, foreign (not our format, missing keys, another
+        kind than ``kind``).
+    """
+    path = Path(path)
+    return _validate(_read(path, map_location), path, (CHECKPOINT_FORMAT,), kind)
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def check_resumable(ckpt: Mapping[str, Any], profile: dict[str, Any], path: str | os.PathLike) -> None:
+    """Refuse to resume under a profile that would change the run's trajectory or shapes.
+
+    ``profile`` is :func:`~paper_repro.config.profile_to_dict` of the profile asked for now.
+    Only the keys in :data:`RESUMABLE_CHANGES` may differ.
+    """
+    old, new = _flatten(ckpt["profile"]), _flatten(profile)
+    diffs = [
+        f"{k}: {old.get(k)!r} in the checkpoint, {new.get(k)!r} now"
+        for k in sorted(set(old) | set(new))
+        if k not in RESUMABLE_CHANGES and old.get(k) != new.get(k)
+    ]
+    if diffs:
+        raise CheckpointError(
+            f"{path}: written under a different profile, so its shapes or trajectory do not match "
+            f"({'; '.join(diffs[:6])})"
+        )
+
+
+def load_module_state(module: nn.Module, state: Mapping[str, torch.Tensor], path: str | os.PathLike, what: str) -> None:
+    """``module.load_state_dict(state)``, with a :class:`CheckpointError` that lists mismatches."""
+    own = module.state_dict()
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    shapes = [
+        f"{k} {tuple(state[k].shape)} vs {tuple(v.shape)}"
+        for k, v in own.items()
+        if k in state and tuple(state[k].shape) != tuple(v.shape)
+    ]
+    if missing or unexpected or shapes:
+        parts = []
+        if shapes:
+            parts.append("wrong shapes (file vs model): " + ", ".join(shapes[:4]))
+        if missing:
+            parts.append("missing: " + ", ".join(missing[:4]))
+        if unexpected:
+            parts.append("unexpected: " + ", ".join(unexpected[:4]))
+        raise CheckpointError(
+            f"{path}: the {what} weights do not fit the model built from its profile; " + "; ".join(parts)
+        )
+    module.load_state_dict(state)
+
+
+def state_fingerprint(module: nn.Module) -> str:
+    """SHA-256 of a module's parameters (names, shapes and bytes), to compare ranks or runs."""
+    h = hashlib.sha256()
+    for name, p in module.named_parameters():
+        h.update(name.encode())
+        h.update(str(tuple(p.shape)).encode())
+        h.update(p.detach().to("cpu", torch.float32).contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------- inference files
+def export_weights(ckpt: str | os.PathLike | Mapping[str, Any], out_path: str | os.PathLike,
+                   dtype: torch.dtype = torch.float16) -> Path:
+    """Write the small inference-only file of a training checkpoint.
+
+    Parameters
+    ----------
+    ckpt : path of a ``checkpoint.pt`` or its loaded dict.
+    out_path : where to write (atomically), conventionally ``<run>/generator.pt``.
+    dtype : floating tensors of the generator are cast to it (integer buffers such as
+        BatchNorm's ``num_batches_tracked`` are kept); :func:`load_generator` casts back to
+        float32.
+    """
+    if not isinstance(ckpt, Mapping):
+        ckpt = load_checkpoint(ckpt)
+    weights = {k: v.to(dtype) if v.is_floating_point() else v for k, v in ckpt["generator"].items()}
+    payload = {
+        "format": WEIGHTS_FORMAT,
+        "format_version": FORMAT_VERSION,
+        "kind": ckpt["kind"],
+        "step": int(ckpt["step"]),
+        "generator": weights,
+        "profile": ckpt["profile"],
+        "category": ckpt.get("category", ""),
+        "manifest_hash": ckpt["manifest_hash"],
+        "git_rev": ckpt["git_rev"],
+    }
+    return save_checkpoint(out_path, payload)
+
+
+def _resolve(path_or_dir: Path) -> Path:
+    if not path_or_dir.is_dir():
+        return path_or_dir
+    for name in (CHECKPOINT_NAME, WEIGHTS_NAME):
+        if (path_or_dir / name).is_file():
+            return path_or_dir / name
+    raise CheckpointError(f"{path_or_dir}: holds neither {CHECKPOINT_NAME} nor {WEIGHTS_NAME}")
+
+
+def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torch.device = "cpu"
+                   ) -> tuple[nn.Module, Profile, dict[str, Any]]:
+    """A trained generator in eval mode, from a full checkpoint or an exported weights file.
+
+    Parameters
+    ----------
+    path_or_dir : a ``checkpoint.pt`` / ``generator.pt`` file, or a run folder (its
+        checkpoint is preferred, being exact float32).
+    kind : ``"lfg"``, ``"hfg"`` or ``"voxel"``; a file of another kind is refused.
+    device : where the returned module lives.
+
+    Returns
+    -------
+    G : the generator, float32, ``eval()``.
+    profile : the resolved :class:`~paper_repro.config.Profile` it was trained with.
+    meta : ``path``, ``format``, ``kind``, ``step``, ``category``, ``manifest_hash``, ``git_rev``.
+    """
+    path = _resolve(Path(path_or_dir))
+    obj = _validate(_read(path, "cpu"), path, (CHECKPOINT_FORMAT, WEIGHTS_FORMAT), kind)
+    try:
+        profile = profile_from_dict(obj["profile"])
+    except ConfigError as exc:
+        raise CheckpointError(f"{path}: its profile does not load with this code: {exc}") from None
+    generator, _ = build_models(kind, profile)
+    state = {k: v.float() if v.is_floating_point() else v for k, v in obj["generator"].items()}
+    load_module_state(generator, state, path, "generator")
+    meta = {
+        "path": str(path),
+        "format": obj["format"],
+        "kind": obj["kind"],
+        "step": int(obj["step"]),
+        "category": obj.get("category", ""),
+        "manifest_hash": obj["manifest_hash"],
+        "git_rev": obj["git_rev"],
+    }
+    return generator.to(device).eval(), profile, meta

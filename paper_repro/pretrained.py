@@ -1,0 +1,154 @@
+"""Trained models for the notebooks: the shipped checkpoint, or a run trained here on demand.
+
+The notebooks never train by hand. They ask :func:`ensure_trained` for a model folder:
+
+1. with ``train=False`` and a shipped checkpoint in ``checkpoints/<profile>/<class>/<kind>/``
+   (:func:`paper_repro.paths.checkpoint_dir`; committed for the ``cpu`` profile), that folder;
+2. otherwise a run folder ``<build>/runs/<profile>/<class>/<kind>/``, trained by
+   :func:`paper_repro.training.train` after the profile's dataset is built (cached). A run
+   that is already there is resumed, and reused as is once it reached the profile's steps.
+
+``<build>`` is ``$PAPER_REPRO_BUILD`` when set, else :data:`paper_repro.paths.BUILD_DIR`; the
+test suite points it (and ``$PAPER_REPRO_DATA``) at scratch folders so that smoke runs never
+touch the working tree. The ``smoke`` profile is never shipped, so it always trains (seconds).
+
+Example
+-------
+>>> from paper_repro.pretrained import sampler_for
+>>> sampler = sampler_for("cpu", "chair")          # shipped LFG + HFG       # doctest: +SKIP
+>>> stages = sampler.sample(4, seed=0)                                       # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+from .checkpoint import CHECKPOINT_NAME, WEIGHTS_NAME, CheckpointError, load_checkpoint
+from .config import CATEGORIES, load_profile
+from .paths import BUILD_DIR, checkpoint_dir
+
+__all__ = [
+    "BUILD_ENV",
+    "KINDS",
+    "build_dir",
+    "run_dir",
+    "shipped_dir",
+    "ensure_trained",
+    "ensure_all_trained",
+    "sampler_for",
+    "voxel_sampler_for",
+]
+
+#: Environment variable overriding the build folder (runs trained on demand land beneath it).
+BUILD_ENV = "PAPER_REPRO_BUILD"
+
+#: The models a notebook may ask for.
+KINDS = ("lfg", "hfg", "voxel")
+
+
+def build_dir() -> Path:
+    """``$PAPER_REPRO_BUILD`` or ``<repo>/build``: scratch output outside git."""
+    return Path(os.environ.get(BUILD_ENV, BUILD_DIR)).resolve()
+
+
+def run_dir(profile_name: str, category: str, kind: str) -> Path:
+    """Where a model trained on demand lives: ``<build>/runs/<profile>/<class>/<kind>``."""
+    return build_dir() / "runs" / profile_name / category / kind
+
+
+def shipped_dir(profile_name: str, category: str, kind: str) -> Path | None:
+    """The shipped checkpoint folder of a model, or None when it holds no loadable file."""
+    folder = checkpoint_dir(profile_name, category, kind)
+    if any((folder / name).is_file() for name in (WEIGHTS_NAME, CHECKPOINT_NAME)):
+        return folder
+    return None
+
+
+def _finished(folder: Path, steps: int) -> bool:
+    """The run in ``folder`` reached ``steps`` and exported its weights."""
+    if not (folder / WEIGHTS_NAME).is_file() or not (folder / CHECKPOINT_NAME).is_file():
+        return False
+    try:
+        return int(load_checkpoint(folder / CHECKPOINT_NAME)["step"]) >= steps
+    except CheckpointError:
+        return False
+
+
+def _check(kind: str, category: str) -> None:
+    if kind not in KINDS:
+        raise ValueError(f"unknown model kind {kind!r} (known: {', '.join(KINDS)})")
+    if category not in CATEGORIES:
+        raise ValueError(f"unknown class {category!r} (known: {', '.join(CATEGORIES)})")
+
+
+def ensure_trained(kind: str, profile_name: str, category: str, *, train: bool = False, progress: bool = True,
+                   device: str | None = None) -> Path:
+    """The folder of a trained ``kind`` model of ``category`` under ``profile_name``.
+
+    Parameters
+    ----------
+    kind : ``"lfg"``, ``"hfg"`` or ``"voxel"``.
+    profile_name : ``"smoke"``, ``"cpu"`` or ``"paper"``.
+    category : one of :data:`~paper_repro.config.CATEGORIES`.
+    train : ignore a shipped checkpoint and use (train, resume or reuse) the run folder.
+    progress : show the dataset and training progress bars.
+    device : training device; None picks CUDA when present, else the CPU.
+
+    Returns
+    -------
+    Path
+        A folder holding ``generator.pt`` (and, for runs trained here, ``checkpoint.pt``,
+        ``config.yaml`` and ``log.csv``), loadable by
+        :func:`paper_repro.checkpoint.load_generator`.
+    """
+    _check(kind, category)
+    if not train:
+        shipped = shipped_dir(profile_name, category, kind)
+        if shipped is not None:
+            return shipped
+    profile = load_profile(profile_name)
+    out = run_dir(profile_name, category, kind)
+    if _finished(out, profile.train.steps):
+        return out
+    from .training import train as train_model  # torch training code only when needed
+
+    if not train and profile_name != "smoke":
+        print(f"no shipped {kind} checkpoint for {category} at {checkpoint_dir(profile_name, category, kind)}; "
+              f"training {profile.train.steps} steps into {out}")
+    train_model(kind, profile, category, out, resume=True, progress=progress, device=device)
+    return out
+
+
+def ensure_all_trained(kind: str, profile_name: str, categories: Sequence[str] = CATEGORIES, *,
+                       train: bool = False, progress: bool = True, device: str | None = None) -> dict[str, Path]:
+    """:func:`ensure_trained` for several classes, in order: ``{category: folder}``."""
+    return {c: ensure_trained(kind, profile_name, c, train=train, progress=progress, device=device)
+            for c in categories}
+
+
+def sampler_for(profile_name: str, category: str, *, train: bool = False, device: str = "cpu",
+                symmetry: str = "average", batch_size: int = 8, use_hfg: bool = True):
+    """A :class:`~paper_repro.sampling.Sampler` (LFG + HFG) of one class, trained if needed.
+
+    ``symmetry`` is the test-time mirror symmetry (paper: enforced; see
+    :func:`paper_repro.sampling.symmetrize`); ``use_hfg=False`` gives LFG-only samples.
+    """
+    from .sampling import Sampler
+
+    lfg = ensure_trained("lfg", profile_name, category, train=train)
+    hfg = ensure_trained("hfg", profile_name, category, train=train) if use_hfg else None
+    return Sampler.from_checkpoints(lfg, hfg, device=device, symmetry=symmetry, batch_size=batch_size)
+
+
+def voxel_sampler_for(profile_name: str, category: str, *, train: bool = False, device: str = "cpu",
+                      symmetry: str = "none", batch_size: int = 8):
+    """A :class:`~paper_repro.sampling.VoxelSampler` of the voxel 3D-GAN baseline of one class.
+
+    Its symmetry defaults to ``"none"``, the baseline as Wu et al. published it.
+    """
+    from .sampling import VoxelSampler
+
+    folder = ensure_trained("voxel", profile_name, category, train=train)
+    return VoxelSampler.from_checkpoint(folder, device=device, symmetry=symmetry, batch_size=batch_size)

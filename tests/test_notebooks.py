@@ -1,0 +1,141 @@
+"""The numbered notebooks: how they are stored, and that they run and save their figures.
+
+The execution test runs every notebook in order under the ``smoke`` profile with
+``train=True``, with the dataset, the runs and the figures in scratch folders
+(``$PAPER_REPRO_DATA``, ``$PAPER_REPRO_BUILD``, ``$PAPER_REPRO_FIGURES``), and checks that each
+figure of :data:`paper_repro.figures.EXPECTED_FIGURES` was written and is not blank. It also
+covers :mod:`paper_repro.pretrained`, which the notebooks load their models through.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import re
+
+import nbformat
+import numpy as np
+import pytest
+from PIL import Image
+
+from paper_repro import pretrained
+from paper_repro.checkpoint import WEIGHTS_NAME
+from paper_repro.figures import EXPECTED_FIGURES
+from paper_repro.notebooks import list_notebooks, run_notebooks
+from paper_repro.paths import NOTEBOOKS_DIR
+from paper_repro.render import gl_unavailable_reason
+
+BOOKS = list_notebooks()
+PARAMETERS = {"profile", "category", "seed", "train"}
+
+
+def code_cells(path):
+    nb = nbformat.read(path, as_version=4)
+    return nb, [c for c in nb.cells if c.cell_type == "code"]
+
+
+# --------------------------------------------------------------------------- how they are stored
+def test_every_notebook_has_its_figures_listed():
+    assert [p.stem for p in BOOKS] == list(EXPECTED_FIGURES)
+
+
+@pytest.mark.parametrize("path", BOOKS, ids=lambda p: p.stem)
+def test_stored_without_outputs(path):
+    nb, cells = code_cells(path)
+    nbformat.validate(nb)
+    assert nb.metadata["kernelspec"]["name"] == "python3"
+    for cell in cells:
+        assert cell.outputs == [], f"{path.name}: a code cell has outputs"
+        assert cell.execution_count is None, f"{path.name}: a code cell has an execution count"
+
+
+@pytest.mark.parametrize("path", BOOKS, ids=lambda p: p.stem)
+def test_parameters_cell_first(path):
+    nb, cells = code_cells(path)
+    tagged = [c for c in cells if "parameters" in c.metadata.get("tags", [])]
+    assert len(tagged) == 1 and tagged[0] is cells[0], f"{path.name}: the first code cell must be tagged parameters"
+    assigned = {t.id for node in ast.parse(tagged[0].source).body for t in node.targets}
+    assert assigned == PARAMETERS
+    assert nb.cells[0].cell_type == "markdown", "a notebook opens with its story"
+
+
+@pytest.mark.parametrize("path", BOOKS, ids=lambda p: p.stem)
+def test_cells_only_call_the_library(path):
+    _, cells = code_cells(path)
+    for cell in cells:
+        tree = ast.parse(cell.source)
+        for node in ast.walk(tree):
+            assert not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef, ast.Lambda)), \
+                f"{path.name}: no def, class or lambda in notebooks"
+            assert not isinstance(node, (ast.For, ast.While, ast.If, ast.Try, ast.With)), \
+                f"{path.name}: no control flow in notebooks; put it in the library"
+        assert len(cell.source.splitlines()) <= 12, f"{path.name}: keep cells short"
+
+
+@pytest.mark.parametrize("path", BOOKS, ids=lambda p: p.stem)
+def test_saves_exactly_its_expected_figures(path):
+    _, cells = code_cells(path)
+    source = "\n".join(c.source for c in cells)
+    saved = tuple(re.findall(r'save_figure\(\s*\w+\s*,\s*"([^"]+)"', source))
+    assert saved == EXPECTED_FIGURES[path.stem]
+    assert source.count("save_figure(") == len(saved)
+
+
+# --------------------------------------------------------------------------- pretrained models
+def test_ensure_trained_prefers_the_shipped_checkpoint(tmp_path, monkeypatch):
+    shipped = tmp_path / "checkpoints" / "cpu" / "chair" / "lfg"
+    shipped.mkdir(parents=True)
+    (shipped / WEIGHTS_NAME).write_bytes(b"")
+    monkeypatch.setattr(pretrained, "checkpoint_dir", lambda p, c, k: tmp_path / "checkpoints" / p / c / k)
+    monkeypatch.setenv(pretrained.BUILD_ENV, str(tmp_path / "build"))
+    assert pretrained.ensure_trained("lfg", "cpu", "chair") == shipped
+    assert pretrained.shipped_dir("cpu", "table", "lfg") is None
+    expected = tmp_path / "build" / "runs" / "cpu" / "chair" / "lfg"
+    assert pretrained.run_dir("cpu", "chair", "lfg") == expected.resolve()
+    with pytest.raises(ValueError):
+        pretrained.ensure_trained("gan", "cpu", "chair")
+    with pytest.raises(ValueError):
+        pretrained.ensure_trained("lfg", "cpu", "sofa")
+
+
+@pytest.mark.slow
+def test_ensure_trained_trains_smoke_once_then_reuses(tmp_path, monkeypatch):
+    monkeypatch.setenv("PAPER_REPRO_DATA", str(tmp_path / "data"))
+    monkeypatch.setenv(pretrained.BUILD_ENV, str(tmp_path / "build"))
+    folder = pretrained.ensure_trained("voxel", "smoke", "car", progress=False)
+    assert folder == pretrained.run_dir("smoke", "car", "voxel") and (folder / WEIGHTS_NAME).is_file()
+    assert (folder / "log.csv").is_file()
+    stamp = (folder / WEIGHTS_NAME).stat().st_mtime_ns
+    assert pretrained.ensure_trained("voxel", "smoke", "car", train=True, progress=False) == folder
+    assert (folder / WEIGHTS_NAME).stat().st_mtime_ns == stamp, "a finished run is reused, not retrained"
+    sampler = pretrained.voxel_sampler_for("smoke", "car")
+    assert sampler.sample(2, seed=0).final.shape == (2, 16, 16, 16)
+
+
+# --------------------------------------------------------------------------- execution
+def not_blank(path) -> bool:
+    pixels = np.asarray(Image.open(path).convert("RGB"), dtype=np.float64)
+    drawn = (pixels < 245).any(axis=2).mean()
+    return pixels.std() > 8 and drawn > 0.02
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_all_notebooks_run_with_the_smoke_profile(tmp_path, monkeypatch):
+    reason = gl_unavailable_reason()
+    if reason is not None:
+        pytest.skip(f"the notebooks render offscreen: {reason}")
+    monkeypatch.setenv("PAPER_REPRO_DATA", str(tmp_path / "data"))
+    monkeypatch.setenv(pretrained.BUILD_ENV, str(tmp_path / "build"))
+    figs = tmp_path / "figures"
+    runs = run_notebooks("smoke", parameters={"train": True}, out_dir=tmp_path / "executed", figures_dir=figs)
+    assert [r.source.stem for r in runs] == list(EXPECTED_FIGURES)
+    for stem, names in EXPECTED_FIGURES.items():
+        for name in names:
+            png = figs / f"{name}.png"
+            assert png.is_file(), f"{stem} did not save {name}"
+            assert not_blank(png), f"{name}.png is blank"
+            meta = json.loads(png.with_suffix(".json").read_text())
+            assert meta["profile"] == "smoke" and meta["seed"] == 0
+    assert not list(NOTEBOOKS_DIR.glob("*.png")), "notebooks write figures only through save_figure"
+    assert (tmp_path / "build" / "runs" / "smoke").is_dir(), "smoke runs land in the scratch build folder"
