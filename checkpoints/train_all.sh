@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 profile=${1:-cpu}
 py=${PYTHON:-.venv/bin/python}
-runs=${PAPER_REPRO_RUNS:-build/runs/$profile}
+runs=${PAPER_REPRO_RUNS:-${PAPER_REPRO_BUILD:-build}/runs/$profile}
 # Order: what the figures need first (the LFG and HFG of the chair), then the rest.
 order=${TRAIN_ORDER:-"chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"}
 for item in $order; do

@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .paths import BUILD_DIR, NOTEBOOKS_DIR
+from .paths import build_dir, NOTEBOOKS_DIR
 
 __all__ = ["NotebookRun", "list_notebooks", "run_notebooks", "main"]
 
@@ -66,7 +66,7 @@ def run_notebooks(
     """
     import papermill
 
-    out_dir = Path(out_dir) if out_dir is not None else BUILD_DIR / "notebooks" / profile
+    out_dir = Path(out_dir) if out_dir is not None else build_dir() / "notebooks" / profile
     out_dir.mkdir(parents=True, exist_ok=True)
     params = {"profile": profile, **(parameters or {})}
     saved_env = os.environ.get("PAPER_REPRO_FIGURES")

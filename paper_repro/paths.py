@@ -6,6 +6,8 @@ Environment overrides let a user keep large data elsewhere:
 - ``PAPER_REPRO_SHAPENET``: a local ShapeNetCore v1 or v2 tree (no default).
 - ``PAPER_REPRO_FIGURES``: where figures are saved (default ``<repo>/figures``); the test
   suite points it at a scratch folder so smoke runs never overwrite the reference figures.
+- ``PAPER_REPRO_BUILD``: scratch output outside git (default ``<repo>/build``): executed
+  notebooks, samples, and runs trained on demand (``<build>/runs/<profile>/<class>/<kind>``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ __all__ = [
     "TEST_MESHES_DIR",
     "data_dir",
     "figures_dir",
+    "build_dir",
+    "run_dir",
     "dataset_dir",
     "shapenet_root",
     "checkpoint_dir",
@@ -48,6 +52,16 @@ def data_dir() -> Path:
 def figures_dir() -> Path:
     """Where figures are written (``$PAPER_REPRO_FIGURES`` or ``<repo>/figures``)."""
     return Path(os.environ.get("PAPER_REPRO_FIGURES", FIGURES_DIR)).resolve()
+
+
+def build_dir() -> Path:
+    """Scratch output outside git (``$PAPER_REPRO_BUILD`` or ``<repo>/build``)."""
+    return Path(os.environ.get("PAPER_REPRO_BUILD", BUILD_DIR)).resolve()
+
+
+def run_dir(profile: str, category: str, kind: str) -> Path:
+    """Full training run folder (checkpoint, log, config): ``<build>/runs/<profile>/<class>/<kind>``."""
+    return build_dir() / "runs" / profile / category / kind
 
 
 def dataset_dir(source: str, resolution: int, root: Path | None = None) -> Path:

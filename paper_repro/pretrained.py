@@ -21,19 +21,15 @@ Example
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Sequence
 
 from .checkpoint import CHECKPOINT_NAME, WEIGHTS_NAME, CheckpointError, load_checkpoint
 from .config import CATEGORIES, load_profile
-from .paths import BUILD_DIR, checkpoint_dir
+from .paths import checkpoint_dir, run_dir
 
 __all__ = [
-    "BUILD_ENV",
     "KINDS",
-    "build_dir",
-    "run_dir",
     "shipped_dir",
     "ensure_trained",
     "ensure_all_trained",
@@ -41,21 +37,8 @@ __all__ = [
     "voxel_sampler_for",
 ]
 
-#: Environment variable overriding the build folder (runs trained on demand land beneath it).
-BUILD_ENV = "PAPER_REPRO_BUILD"
-
 #: The models a notebook may ask for.
 KINDS = ("lfg", "hfg", "voxel")
-
-
-def build_dir() -> Path:
-    """``$PAPER_REPRO_BUILD`` or ``<repo>/build``: scratch output outside git."""
-    return Path(os.environ.get(BUILD_ENV, BUILD_DIR)).resolve()
-
-
-def run_dir(profile_name: str, category: str, kind: str) -> Path:
-    """Where a model trained on demand lives: ``<build>/runs/<profile>/<class>/<kind>``."""
-    return build_dir() / "runs" / profile_name / category / kind
 
 
 def shipped_dir(profile_name: str, category: str, kind: str) -> Path | None:

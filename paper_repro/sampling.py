@@ -48,7 +48,7 @@ from .grid import SYMMETRY_AXIS
 from .io import atomic_path, atomic_save_npy, atomic_write_json
 from .mesh import MESH_FORMATS, EmptySurfaceError, export_mesh, field_to_mesh, voxels_to_mesh
 from .models.lfg import sample_z
-from .paths import BUILD_DIR, checkpoint_dir, git_revision
+from .paths import build_dir, checkpoint_dir, git_revision
 from .spectral import lowpass
 
 __all__ = [
@@ -580,7 +580,7 @@ def run_cli(args: argparse.Namespace) -> int:
     else:
         sampler = Sampler.from_checkpoints(paths["lfg"], paths["hfg"], device=device,
                                            symmetry=args.symmetry or "average", batch_size=args.batch_size)
-    out = args.out or BUILD_DIR / "samples" / args.profile / args.category / args.model
+    out = args.out or build_dir() / "samples" / args.profile / args.category / args.model
     manifest = write_samples(
         sampler, sampler.sample_z(args.n, args.seed), out,
         formats=args.formats, stages=args.stages, save_fields=args.save_fields,

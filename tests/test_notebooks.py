@@ -87,7 +87,7 @@ def test_ensure_trained_prefers_the_shipped_checkpoint(tmp_path, monkeypatch):
     shipped.mkdir(parents=True)
     (shipped / WEIGHTS_NAME).write_bytes(b"")
     monkeypatch.setattr(pretrained, "checkpoint_dir", lambda p, c, k: tmp_path / "checkpoints" / p / c / k)
-    monkeypatch.setenv(pretrained.BUILD_ENV, str(tmp_path / "build"))
+    monkeypatch.setenv("PAPER_REPRO_BUILD", str(tmp_path / "build"))
     assert pretrained.ensure_trained("lfg", "cpu", "chair") == shipped
     assert pretrained.shipped_dir("cpu", "table", "lfg") is None
     expected = tmp_path / "build" / "runs" / "cpu" / "chair" / "lfg"
@@ -101,7 +101,7 @@ def test_ensure_trained_prefers_the_shipped_checkpoint(tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_ensure_trained_trains_smoke_once_then_reuses(tmp_path, monkeypatch):
     monkeypatch.setenv("PAPER_REPRO_DATA", str(tmp_path / "data"))
-    monkeypatch.setenv(pretrained.BUILD_ENV, str(tmp_path / "build"))
+    monkeypatch.setenv("PAPER_REPRO_BUILD", str(tmp_path / "build"))
     folder = pretrained.ensure_trained("voxel", "smoke", "car", progress=False)
     assert folder == pretrained.run_dir("smoke", "car", "voxel") and (folder / WEIGHTS_NAME).is_file()
     assert (folder / "log.csv").is_file()
@@ -126,7 +126,7 @@ def test_all_notebooks_run_with_the_smoke_profile(tmp_path, monkeypatch):
     if reason is not None:
         pytest.skip(f"the notebooks render offscreen: {reason}")
     monkeypatch.setenv("PAPER_REPRO_DATA", str(tmp_path / "data"))
-    monkeypatch.setenv(pretrained.BUILD_ENV, str(tmp_path / "build"))
+    monkeypatch.setenv("PAPER_REPRO_BUILD", str(tmp_path / "build"))
     figs = tmp_path / "figures"
     runs = run_notebooks("smoke", parameters={"train": True}, out_dir=tmp_path / "executed", figures_dir=figs)
     assert [r.source.stem for r in runs] == list(EXPECTED_FIGURES)
