@@ -11,12 +11,16 @@ cd "$(dirname "$0")/.."
 profile=${1:-cpu}
 py=${PYTHON:-.venv/bin/python}
 runs=${PAPER_REPRO_RUNS:-${PAPER_REPRO_BUILD:-build}/runs/$profile}
+# DATASET_DIR pins an already built dataset folder (used as is, never rebuilt); by default
+# each run builds or reuses the profile's procedural dataset (paper_repro.data.build).
+dataset=()
+[ -n "${DATASET_DIR:-}" ] && dataset=(--dataset-dir "$DATASET_DIR")
 # Order: what the figures need first (the LFG and HFG of the chair), then the rest.
 order=${TRAIN_ORDER:-"chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"}
 for item in $order; do
   category=${item%%:*}; kind=${item##*:}
   run="$runs/$category/$kind"
-  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" --resume --no-progress)
+  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" --resume --no-progress "${dataset[@]}")
   echo "== $(date +%T) ${cmd[*]}"
   "${cmd[@]}"
   ship="checkpoints/$profile/$category/$kind"

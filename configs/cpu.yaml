@@ -1,5 +1,6 @@
-# What a 2-core CPU trains in well under an hour per model (measured with
-# bench/train_step.py: ~0.6 s per LFG step at batch 16 on 2 cores).
+# What a 2-core CPU trains in under an hour per model (measured with
+# bench/train_step.py: 1.2 to 2.9 s per LFG step at batch 16 on 2 cores, by load); the nine
+# shipped models (3 classes x LFG, HFG, voxel) take about four hours of such a machine.
 # 32^3 grids; the cutoff scales with resolution (4 at 32^3 keeps the same fraction of the
 # spectrum as the paper's 8 at 64^3); widths a quarter of the paper's, same depth per octave.
 data:
@@ -19,6 +20,6 @@ hfg:
   disc_layers: 2
 train:
   batch_size: 16
-  steps: 3000
+  steps: 2000
   checkpoint_every: 200
   log_every: 10
