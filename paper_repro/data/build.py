@@ -47,7 +47,6 @@ import functools
 import hashlib
 import json
 import os
-import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -76,7 +75,6 @@ __all__ = [
     "load_split",
     "assign_split",
     "code_version",
-    "git_revision",
     "add_arguments",
     "run_cli",
 ]
@@ -179,16 +177,6 @@ def code_version(source: str) -> str:
 
 
 @functools.lru_cache(maxsize=1)
-def git_revision() -> str:
-    """``git rev-parse HEAD`` of the repository, or ``"unknown"``."""
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=paths.REPO_ROOT, capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    rev = out.stdout.strip()
-    return rev if out.returncode == 0 and rev else "unknown"
-
-
 def _default_workers() -> int:
     try:
         return max(1, len(os.sched_getaffinity(0)))
@@ -314,7 +302,7 @@ class _ClassPlan:
 def _plan_class(source, category, resolution, count, out_dir, seed, padding, split, shapenet_root, code) -> _ClassPlan:
     class_dir = Path(out_dir) / category
     key = {"source": source, "category": category, "resolution": int(resolution), "padding": float(padding), "code": code}
-    provenance = {"git_revision": git_revision(), "code_version": code}
+    provenance = {"git_revision": paths.git_revision(), "code_version": code}
     if source == "procedural":
         if count is None or int(count) < 1:
             raise ValueError(f"procedural build needs count >= 1, got {count}")
