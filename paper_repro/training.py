@@ -110,7 +110,7 @@ from .geometry import scale_sdf
 from .io import atomic_write_text
 from .models import build_models
 from .models.lfg import sample_z
-from .paths import checkpoint_dir, git_revision
+from .paths import git_revision, run_dir
 from .spectral import split
 
 __all__ = [
@@ -799,7 +799,8 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
     profile : a :class:`~paper_repro.config.Profile` or a profile name (``smoke``, ``cpu``,
         ``paper``) or YAML path.
     category : shape class, one of :data:`~paper_repro.config.CATEGORIES`.
-    out_dir : the run folder; default :func:`paper_repro.paths.checkpoint_dir`.
+    out_dir : the run folder; default :func:`paper_repro.paths.run_dir`
+        (``<build>/runs/<profile>/<class>/<kind>``, outside git).
     dataset_dir : a built dataset folder; default: built if missing by
         :func:`paper_repro.data.build.ensure_dataset` under ``data_root`` (rank 0 builds,
         the other ranks wait).
@@ -811,7 +812,7 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
     """
     profile = _resolve_profile(profile, steps)
     if out_dir is None:
-        out_dir = checkpoint_dir(profile.name, category, kind)
+        out_dir = run_dir(profile.name, category, kind)
     with _distributed(device) as ctx:
         if dataset_dir is None:
             if not ctx.is_main:
@@ -834,7 +835,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", default="cpu", help="profile name (smoke, cpu, paper) or YAML path")
     parser.add_argument("--class", dest="category", default="chair", choices=CATEGORIES, help="shape class")
     parser.add_argument("--out", type=Path, default=None,
-                        help="run folder (default: checkpoints/<profile>/<class>/<kind>)")
+                        help="run folder (default: build/runs/<profile>/<class>/<kind>)")
     parser.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
     parser.add_argument("--overwrite", action="store_true", help="start afresh over an existing checkpoint")
     parser.add_argument("--steps", type=int, default=None, help="generator updates to reach (default: profile)")

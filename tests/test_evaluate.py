@@ -1,0 +1,193 @@
+"""The ablation (:mod:`paper_repro.evaluate`): rows, intervals, outputs and the command line.
+
+Everything runs on the ``smoke`` profile with the dataset, the trained runs and the results in
+scratch folders. The metric core is checked on hand-made rows whose ranking is known (real
+shapes against a generator that always draws the same sphere); the end-to-end run trains the
+three smoke models of one class once for the whole module.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from paper_repro import cli
+from paper_repro.data.build import ensure_dataset, load_split
+from paper_repro.evaluate import (
+    METRICS,
+    MIN_SAMPLES,
+    RESULTS_ENV,
+    ROWS,
+    RowSamples,
+    compare_rows,
+    evaluate,
+    evaluate_rows,
+    evaluation_markdown,
+    load_or_evaluate,
+    results_path,
+)
+from paper_repro.geometry import scale_sdf
+from paper_repro.grid import grid_points
+from paper_repro.sampling import Sampler, symmetrize
+
+KEYS = [m.key for m in METRICS]
+TRUNCATION = 0.25
+
+
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory):
+    root = tmp_path_factory.mktemp("evaluate")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("PAPER_REPRO_DATA", str(root / "data"))
+        mp.setenv("PAPER_REPRO_BUILD", str(root / "build"))
+        mp.setenv(RESULTS_ENV, str(root / "results"))
+        yield root
+
+
+@pytest.fixture(scope="module")
+def smoke_run(scratch):
+    """One end-to-end evaluation of the car class (2 test shapes at smoke; 6 samples per row)."""
+    return evaluate("smoke", ["car"], n=6, points=256, n_boot=50, progress=False)
+
+
+def assert_interval(ci):
+    assert set(ci) >= {"estimate", "low", "high", "std", "n"}
+    assert all(np.isfinite(ci[k]) for k in ("estimate", "low", "high"))
+    assert ci["low"] <= ci["estimate"] <= ci["high"]
+
+
+def sphere_fields(n: int, radius: float = 0.3, r: int = 16) -> np.ndarray:
+    sdf = (radius - np.linalg.norm(grid_points(r), axis=1)).reshape(r, r, r)
+    return np.repeat(scale_sdf(sdf, TRUNCATION)[None], n, axis=0)
+
+
+# --------------------------------------------------------------------------- the metric core
+def test_rows_metrics_intervals_bound_and_empty_samples(scratch):
+    fields = np.asarray(load_split(ensure_dataset("smoke", ["chair"], progress=False), "chair", "all"))
+    reference, train = fields[:6], fields[6:12]
+    spheres = sphere_fields(6)
+    empty = spheres.copy()
+    empty[:3] = -1.0  # all outside: no surface
+    rows = [RowSamples("train split", scale_sdf(train, TRUNCATION)), RowSamples("bad", spheres),
+            RowSamples("half empty", empty), RowSamples("voxels", (spheres > 0).astype(np.float32), kind="voxel")]
+    out = evaluate_rows(rows, reference, truncation=TRUNCATION, cutoff=2, points=256, n_boot=100, progress=False)
+
+    ref = out["reference"]
+    assert ref["n_shapes"] == 6 and ref["n_points"] + ref["n_empty"] == 6
+    assert ref["metrics"]["components"] >= 1 and 0 <= ref["metrics"]["watertight"] <= 1
+    for name, row in out["rows"].items():
+        assert list(row["metrics"]) == KEYS, name
+        for key, ci in row["metrics"].items():
+            if ci is not None:
+                assert_interval(ci)
+    train_m, bad_m = out["rows"]["train split"]["metrics"], out["rows"]["bad"]["metrics"]
+    assert all(train_m[k] is not None for k in KEYS), "every metric applies to real shapes"
+    # Real shapes are at least as hard to tell from the references as one sphere drawn six times.
+    assert abs(train_m["one_nna_cd"]["estimate"] - 0.5) <= abs(bad_m["one_nna_cd"]["estimate"] - 0.5)
+    assert bad_m["one_nna_cd"]["estimate"] >= 0.75
+    assert train_m["mmd_cd"]["estimate"] < bad_m["mmd_cd"]["estimate"]
+
+    half = out["rows"]["half empty"]
+    assert half["n_samples"] == 6 and half["n_empty"] == 3
+    assert half["metrics"]["empty"]["estimate"] == pytest.approx(0.5)
+    assert half["metrics"]["mmd_cd"]["n"] == 3, "samples without surface are left out, not zero-filled"
+    assert half["metrics"]["eikonal"]["n"] == 3 and half["metrics"]["watertight"]["n"] == 3
+    assert half["per_sample"]["empty"] == [True] * 3 + [False] * 3
+    assert half["per_sample"]["eikonal"][:3] == [None] * 3
+
+    voxels = out["rows"]["voxels"]
+    assert voxels["metrics"]["eikonal"] is None, "no distance field, no Eikonal error"
+    assert voxels["metrics"]["watertight"]["estimate"] == 1.0  # a solid ball of cubes is closed
+
+
+def test_compare_rows_claims_only_what_the_intervals_support():
+    def ci(est, low, high, n=20):
+        return {"estimate": est, "low": low, "high": high, "std": 0.0, "n": n, "n_reference": n}
+
+    entry = {"reference": {"metrics": {"components": 3.0}}, "rows": {
+        "LFG + HFG": {"metrics": {"mmd_cd": ci(1.0, 0.9, 1.1), "cov_cd": ci(0.4, 0.3, 0.5),
+                                  "one_nna_cd": ci(0.6, 0.55, 0.65), "eikonal": ci(0.2, 0.1, 0.3, n=2),
+                                  "components": ci(2.5, 2.2, 2.8), "empty": None}},
+        "LFG raw": {"metrics": {"mmd_cd": ci(2.0, 1.8, 2.2), "cov_cd": ci(0.45, 0.35, 0.55),
+                                "one_nna_cd": ci(0.2, 0.15, 0.25), "eikonal": ci(0.9, 0.8, 1.0, n=2),
+                                "components": ci(1.0, 1.0, 1.2), "empty": ci(0.0, 0.0, 0.0)}},
+    }}
+    (c,) = compare_rows(entry, against=["LFG raw"])
+    # 1-NNA: 0.10 from 50 % against 0.30; components: nearer the test shapes' 3, though raw has fewer
+    assert c["better"] == ["MMD-CD", "1-NNA-CD", "components"]
+    assert c["worse"] == []
+    assert "COV-CD" in c["no clear difference"]
+    assert c["too few samples"] == ["Eikonal error"] and MIN_SAMPLES > 2
+    assert "no surface" in c["n/a"]
+
+
+# --------------------------------------------------------------------------- end to end
+def test_evaluate_table_json_and_markdown(smoke_run, scratch):
+    results = smoke_run
+    path = results_path("smoke")
+    assert path == scratch / "results" / "smoke" / "evaluation.json"
+    stored = json.loads(path.read_text())
+    assert stored == json.loads(json.dumps(results)), "the JSON is what evaluate returned"
+    entry = stored["classes"]["car"]
+    assert stored["rows"] == list(ROWS) and sorted(entry["rows"]) == sorted(ROWS)
+    assert entry["n"] == 6 and entry["reference"]["n_shapes"] == entry["dataset"]["n_test"]
+    for name in ROWS:
+        row = entry["rows"][name]
+        assert row["n_samples"] == 6 and sorted(row["metrics"]) == sorted(KEYS)  # the JSON sorts keys
+        for ci in row["metrics"].values():
+            if ci is not None:
+                assert_interval(ci)
+    assert entry["rows"]["voxel 3D-GAN"]["metrics"]["eikonal"] is None
+    assert set(entry["checkpoints"]) == {"lfg", "hfg", "voxel"}
+    assert all(len(c["sha256"]) == 64 and c["trained_on_this_dataset"] for c in entry["checkpoints"].values())
+    assert stored["settings"]["n_boot"] == 50 and stored["git_revision"]
+    assert stored["memory"]["max_rss_mib"] > 0 and entry["timings"]["total"] > 0
+
+    md = path.with_name("evaluation.md").read_text()
+    assert md == evaluation_markdown(stored), "the Markdown is rendered from the JSON"
+    table = [line for line in md.splitlines() if line.startswith("| ")]
+    assert [line.split(" | ")[0][2:] for line in table[1:]] == list(ROWS)
+    assert all(m.header in table[0] for m in METRICS)
+    assert "LFG + HFG vs LFG raw" in md and "LFG + HFG vs LFG low-pass" in md
+
+
+def test_symmetry_row_is_the_symmetric_sampler(smoke_run):
+    folders = {k: v["folder"] for k, v in smoke_run["classes"]["car"]["checkpoints"].items()}
+    plain = Sampler.from_checkpoints(folders["lfg"], folders["hfg"], symmetry="none").sample(3, seed=0)
+    sym = Sampler.from_checkpoints(folders["lfg"], folders["hfg"], symmetry="average").sample(3, seed=0)
+    np.testing.assert_allclose(symmetrize(plain.final, mode="average"), sym.final, atol=1e-5)
+
+
+def test_load_or_evaluate_reuses_a_matching_result(smoke_run):
+    path = results_path("smoke")
+    stamp = path.stat().st_mtime_ns
+    again = load_or_evaluate("smoke", ["car"], n=6, points=256, n_boot=50, progress=False)
+    assert path.stat().st_mtime_ns == stamp, "same settings, same checkpoints: nothing recomputed"
+    assert again == json.loads(path.read_text())
+
+
+def test_cli_exit_codes(smoke_run, scratch, capsys):
+    out = scratch / "cli"
+    argv = ["evaluate", "--profile", "smoke", "--classes", "car", "--n", "3", "--boot", "20", "--points", "128",
+            "--out", str(out), "--no-progress"]
+    assert cli.main(argv) == 0
+    assert (out / "smoke" / "evaluation.json").is_file() and (out / "smoke" / "evaluation.md").is_file()
+    assert json.loads((out / "smoke" / "evaluation.json").read_text())["classes"]["car"]["n"] == 3
+    assert cli.main(["evaluate", "--profile", "smoke", "--classes", "sofa", "--out", str(out)]) == 2
+    assert "unknown classes" in capsys.readouterr().err
+
+
+def test_evaluation_figures_panels(smoke_run):
+    from paper_repro.figures import evaluation_metrics_figure, evaluation_spectra_figure
+
+    stored = json.loads(results_path("smoke").read_text())
+    spectra = evaluation_spectra_figure(stored)
+    (ax,) = spectra.axes
+    labels = ax.get_legend_handles_labels()[1]
+    assert labels[0] == "data (test split)" and "voxel 3D-GAN" not in labels and "LFG + HFG" in labels
+    bars = evaluation_metrics_figure(stored)
+    drawn = [a for a in bars.axes if a.axison]
+    assert len(drawn) == len(METRICS)
+    assert [t.get_text() for t in drawn[0].get_xticklabels()] == ["car"]
