@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -11,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from paper_repro import geometry
+from paper_repro import geometry, paths
 from paper_repro.cli import main
 from paper_repro.config import load_profile
 from paper_repro.data import build as B
@@ -116,8 +117,8 @@ def test_procedural_build_end_to_end(tmp_path):
         assert manifest["array"]["shape"] == [3, R, R, R] and manifest["n_ok"] == 3
         assert manifest["build"]["resolution"] == R and manifest["build"]["seed"] == 0
         assert manifest["build"]["padding"] == 0.05
-        assert manifest["provenance"]["git_revision"] == B.git_revision()
-        assert len(manifest["provenance"]["git_revision"]) in (7, 40) or manifest["provenance"]["git_revision"] == "unknown"
+        assert manifest["provenance"]["git_revision"] == paths.git_revision()
+        assert re.fullmatch(r"[0-9a-f]{40}(\+dirty)?|unknown", manifest["provenance"]["git_revision"])
         for entry in manifest["shapes"]:
             assert entry["status"] == "ok" and entry["source"] == "procedural" and entry["seed"] == 0
             assert entry["split"] == assign_split(category, entry["id"], 0)
