@@ -38,6 +38,7 @@ import torch
 import trimesh
 from scipy.spatial import cKDTree
 
+from .geometry import gradient_norm
 from .spectral import band_energy, radial_power_spectrum
 
 __all__ = [
@@ -659,19 +660,9 @@ def eikonal_error(field, band: float | None = None):
     single = f.ndim == 3
     if single:
         f = f[None]
-    r = f.shape[-1]
-    h = 1.0 / r
-    band = 2.0 * h if band is None else float(band)
+    band = 2.0 / f.shape[-1] if band is None else float(band)
     inner = (slice(None), slice(1, -1), slice(1, -1), slice(1, -1))
-
-    def central(axis: int) -> np.ndarray:
-        hi = list(inner)
-        lo = list(inner)
-        hi[axis] = slice(2, None)
-        lo[axis] = slice(None, -2)
-        return (f[tuple(hi)] - f[tuple(lo)]) / (2.0 * h)
-
-    grad_norm = np.sqrt(central(1) ** 2 + central(2) ** 2 + central(3) ** 2)  # (N, R-2, ...)
+    grad_norm = gradient_norm(f)[inner]  # (N, R-2, R-2, R-2): central differences only
     near = np.abs(f[inner]) < band
     err = np.abs(grad_norm - 1.0) * near
     count = near.sum(axis=(1, 2, 3))

@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from paper_repro import figures
+from paper_repro.geometry import gradient_norm, ray_parity_inside
 from paper_repro.figures import (
     EXPECTED_FIGURES,
     SCENE_COLORS,
@@ -25,9 +26,7 @@ from paper_repro.figures import (
     eikonal_figure,
     field_slices,
     frequency_split_figure,
-    gradient_norm,
     interpolation_figure,
-    ray_parity_inside,
     render_scene,
     render_size,
     render_stages,
