@@ -39,6 +39,16 @@ from paper_repro.paths import TEST_MESHES_DIR  # noqa: E402
 MESHES = ("chair_6boxes.obj", "fuze.obj", "spot.obj", "spot_holes.obj", "counter.stl")
 
 
+def cases(args):
+    """Yield ``(name, vertices, faces, R, grid points)`` for every mesh and resolution asked,
+    each mesh normalised into the unit cube as the dataset builder does."""
+    for name in args.meshes:
+        v, f = load_mesh(TEST_MESHES_DIR / name)
+        v, _ = normalize_mesh(v)
+        for r in args.resolutions:
+            yield name, v, f, r, grid_points(r)
+
+
 def best_time(fn, repeat: int):
     """(result of the last call, best wall time over ``repeat`` calls)."""
     best, out = np.inf, None
@@ -62,43 +72,39 @@ def main(argv: list[str] | None = None) -> None:
               f"{'max err':>10}{'sign ok':>9} | points moved by clipping hidden faces")
     print(header)
     print("-" * len(header))
-    for name in args.meshes:
-        v, f = load_mesh(TEST_MESHES_DIR / name)
-        v, _ = normalize_mesh(v)
-        for r in args.resolutions:
-            p = grid_points(r)
-            d2, _, _ = igl.point_mesh_squared_distance(p, v, f)
-            w = igl.winding_number(v, f, p)
-            ref = np.where(w > 0.5, 1.0, -1.0) * np.sqrt(d2)
-            inside = w > 0.5
-            off_surface = d2 > 1e-20
+    for name, v, f, r, p in cases(args):
+        d2, _, _ = igl.point_mesh_squared_distance(p, v, f)
+        w = igl.winding_number(v, f, p)
+        ref = np.where(w > 0.5, 1.0, -1.0) * np.sqrt(d2)
+        inside = w > 0.5
+        off_surface = d2 > 1e-20
 
-            def run_igl():
-                return -igl.signed_distance(p, v, f, igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)[0]
+        def run_igl():
+            return -igl.signed_distance(p, v, f, igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)[0]
 
-            runs = {"igl": run_igl,
-                    "ours": lambda: mesh_to_sdf(v, f, r).ravel(),
-                    "ours-all": lambda: mesh_to_sdf(v, f, r, clip_hidden=False).ravel()}
-            times = {k: np.inf for k in runs}
-            fields = {}
-            for _ in range(args.repeat):  # interleaved, so load changes hit every method alike
-                for k, fn in runs.items():
-                    fields[k], t = best_time(fn, 1)
-                    times[k] = min(times[k], t)
-            for k in runs:
-                field = fields[k].astype(np.float64)
-                err = np.abs(field - ref)
-                sign_ok = np.mean(((field > 0) == inside)[off_surface])
-                note = ""
-                if k == "ours":  # Eq. 1 can only move values away from zero (less surface)
-                    grown = np.abs(field) - np.abs(ref) > 2e-7
-                    shrunk = int((np.abs(field) - np.abs(ref) < -2e-7).sum())
-                    note = f"{int(grown.sum())} moved out, up to {err[grown].max():.1e}" if grown.any() else "none"
-                    note += f"; {shrunk} moved in" if shrunk else ""
-                    err = err[~grown]
-                print(f"{name:<16}{len(f):>7}{r:>5} | {k:<9}{times[k]:>8.2f}{times['igl'] / times[k]:>8.2f}x"
-                      f"{(err.max() if len(err) else 0.0):>10.1e}{100 * sign_ok:>8.3f}% | {note}")
-            sys.stdout.flush()
+        runs = {"igl": run_igl,
+                "ours": lambda: mesh_to_sdf(v, f, r).ravel(),
+                "ours-all": lambda: mesh_to_sdf(v, f, r, clip_hidden=False).ravel()}
+        times = {k: np.inf for k in runs}
+        fields = {}
+        for _ in range(args.repeat):  # interleaved, so load changes hit every method alike
+            for k, fn in runs.items():
+                fields[k], t = best_time(fn, 1)
+                times[k] = min(times[k], t)
+        for k in runs:
+            field = fields[k].astype(np.float64)
+            err = np.abs(field - ref)
+            sign_ok = np.mean(((field > 0) == inside)[off_surface])
+            note = ""
+            if k == "ours":  # Eq. 1 can only move values away from zero (less surface)
+                grown = np.abs(field) - np.abs(ref) > 2e-7
+                shrunk = int((np.abs(field) - np.abs(ref) < -2e-7).sum())
+                note = f"{int(grown.sum())} moved out, up to {err[grown].max():.1e}" if grown.any() else "none"
+                note += f"; {shrunk} moved in" if shrunk else ""
+                err = err[~grown]
+            print(f"{name:<16}{len(f):>7}{r:>5} | {k:<9}{times[k]:>8.2f}{times['igl'] / times[k]:>8.2f}x"
+                  f"{(err.max() if len(err) else 0.0):>10.1e}{100 * sign_ok:>8.3f}% | {note}")
+        sys.stdout.flush()
     if args.winding:
         winding_table(args)
 
@@ -115,29 +121,25 @@ def winding_table(args) -> None:
               f"{'sdf exact s':>11}{'fast s':>8}{'auto s':>8}{'signs ok (exact/fast/auto)':>30}")
     print(header)
     print("-" * len(header))
-    for name in args.meshes:
-        v, f = load_mesh(TEST_MESHES_DIR / name)
-        v, _ = normalize_mesh(v)
-        for r in args.resolutions:
-            p = grid_points(r)
-            w, t_exact = best_time(lambda: igl.winding_number(v, f, p), 1)
+    for name, v, f, r, p in cases(args):
+        w, t_exact = best_time(lambda: igl.winding_number(v, f, p), 1)
 
-            def fwn():
-                tree = igl.FastWindingNumberBVH()
-                tree.init(v, f)
-                return tree.winding_number(p)
+        def fwn():
+            tree = igl.FastWindingNumberBVH()
+            tree.init(v, f)
+            return tree.winding_number(p)
 
-            wf, t_fast = best_time(fwn, 1)
-            on = igl.point_mesh_squared_distance(p, v, f)[0] > 1e-20
-            wrong = int((((wf > 0.5) != (w > 0.5)) & on).sum())
-            times, ok = [], []
-            for mode in ("exact", "fast", "auto"):
-                sdf, t = best_time(lambda: mesh_to_sdf(v, f, r, sign=mode).ravel(), 1)
-                times.append(t)
-                ok.append(100 * np.mean(((sdf > 0) == (w > 0.5))[on]))
-            print(f"{name:<16}{r:>5} | {t_exact:>9.2f}{t_fast:>10.2f}{np.abs(wf - w).max():>12.1e}{wrong:>10} | "
-                  f"{times[0]:>11.2f}{times[1]:>8.2f}{times[2]:>8.2f}{'/'.join(f'{x:.3f}' for x in ok):>30}")
-            sys.stdout.flush()
+        wf, t_fast = best_time(fwn, 1)
+        on = igl.point_mesh_squared_distance(p, v, f)[0] > 1e-20
+        wrong = int((((wf > 0.5) != (w > 0.5)) & on).sum())
+        times, ok = [], []
+        for mode in ("exact", "fast", "auto"):
+            sdf, t = best_time(lambda: mesh_to_sdf(v, f, r, sign=mode).ravel(), 1)
+            times.append(t)
+            ok.append(100 * np.mean(((sdf > 0) == (w > 0.5))[on]))
+        print(f"{name:<16}{r:>5} | {t_exact:>9.2f}{t_fast:>10.2f}{np.abs(wf - w).max():>12.1e}{wrong:>10} | "
+              f"{times[0]:>11.2f}{times[1]:>8.2f}{times[2]:>8.2f}{'/'.join(f'{x:.3f}' for x in ok):>30}")
+        sys.stdout.flush()
 
 
 if __name__ == "__main__":
