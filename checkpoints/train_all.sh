@@ -15,16 +15,26 @@ runs=${PAPER_REPRO_RUNS:-${PAPER_REPRO_BUILD:-build}/runs/$profile}
 # each run builds or reuses the profile's procedural dataset (paper_repro.data.build).
 dataset=()
 [ -n "${DATASET_DIR:-}" ] && dataset=(--dataset-dir "$DATASET_DIR")
-# Order: what the figures need first (the LFG and HFG of the chair), then the rest.
-order=${TRAIN_ORDER:-"chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"}
+# Items are class:kind[:steps]; steps overrides the profile's train.steps for that model.
+# Order: what the figures need first (the LFG and HFG of the chair), then the rest. At the cpu
+# profile the chair and table LFGs train 4000 steps: at 2000 their thin parts were still
+# mostly missing (see README, "Status").
+if [ "$profile" = cpu ]; then
+  default_order="chair:lfg:4000 chair:hfg table:lfg:4000 car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
+else
+  default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
+fi
+order=${TRAIN_ORDER:-$default_order}
 for item in $order; do
-  category=${item%%:*}; kind=${item##*:}
+  IFS=: read -r category kind steps <<< "$item"
+  steps_arg=()
+  [ -n "$steps" ] && steps_arg=(--steps "$steps")
   run="$runs/$category/$kind"
-  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" --resume --no-progress "${dataset[@]}")
+  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" --resume --no-progress "${steps_arg[@]}" "${dataset[@]}")
   echo "== $(date +%T) ${cmd[*]}"
   "${cmd[@]}"
   ship="checkpoints/$profile/$category/$kind"
   mkdir -p "$ship"
   cp "$run/generator.pt" "$run/config.yaml" "$run/log.csv" "$ship/"
-  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR --resume" > "$ship/command.txt"
+  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR --resume${steps:+ --steps $steps}" > "$ship/command.txt"
 done

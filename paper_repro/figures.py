@@ -118,7 +118,7 @@ def save_figure(fig: Figure, name: str, *, meta: Mapping[str, Any] | None = None
 
 # =========================================================================== 2. figure data
 #: Side in pixels of one render, by profile: small for smoke runs, sharper at paper size.
-RENDER_SIZES = {"smoke": 96, "cpu": 256, "paper": 384}
+RENDER_SIZES = {"smoke": 96, "cpu": 512, "paper": 640}
 
 
 def render_size(profile_name: str, scale: int = 1) -> tuple[int, int]:

@@ -221,6 +221,9 @@ class Renderer:
     backend : ``"osmesa"`` or ``"egl"``; None reads ``$PAPER_REPRO_GL`` (default osmesa).
     yfov : vertical field of view in degrees.
     margin : fraction of the frame left around the unit cube's projection.
+    supersample : render ``supersample`` times larger in each direction and average each
+        ``supersample x supersample`` block of colours (anti-aliased edges; OSMesa has no
+        multisampling). Depth is taken at the centre sample of each block.
 
     Raises
     ------
@@ -229,12 +232,15 @@ class Renderer:
     """
 
     def __init__(self, size: tuple[int, int] = (512, 512), *, backend: str | None = None, yfov: float = 30.0,
-                 margin: float = 0.04):
+                 margin: float = 0.04, supersample: int = 2):
+        if int(supersample) < 1:
+            raise ValueError(f"supersample must be a positive integer, got {supersample!r}")
         self.size = (int(size[0]), int(size[1]))
         self.yfov = float(yfov)
         self.margin = float(margin)
+        self.supersample = int(supersample)
         self._pyrender = _pyrender(backend)
-        self._gl = _make_offscreen(backend, self.size[1], self.size[0])
+        self._gl = _make_offscreen(backend, self.size[1] * self.supersample, self.size[0] * self.supersample)
 
     def __enter__(self) -> Renderer:
         return self
@@ -251,7 +257,7 @@ class Renderer:
     def resize(self, size: tuple[int, int]) -> None:
         """Change the image size (H, W) while keeping the context."""
         self.size = (int(size[0]), int(size[1]))
-        self._gl.viewport_height, self._gl.viewport_width = self.size
+        self._gl.viewport_height, self._gl.viewport_width = (n * self.supersample for n in self.size)
 
     def camera_distance(self, view: str | View = "three_quarter") -> float:
         """Distance from the origin to the camera of ``view``: the closest at which every
@@ -319,8 +325,14 @@ class Renderer:
             light = pr.DirectionalLight(color=np.ones(3), intensity=intensity)
             scene.add(light, pose=look_at(eye, np.zeros(3), view.up))
         image, zbuf = self._gl.render(scene, flags=pr.RenderFlags.SKIP_CULL_FACES)
-        image = np.ascontiguousarray(image[..., :3], dtype=np.uint8)
-        return (image, np.asarray(zbuf, dtype=np.float32)) if depth else image
+        image, zbuf = np.asarray(image[..., :3]), np.asarray(zbuf, dtype=np.float32)
+        k = self.supersample
+        if k > 1:  # box-filter colours; depth at the centre sample of each k x k block
+            h, w = self.size
+            image = np.rint(image.reshape(h, k, w, k, 3).mean(axis=(1, 3)))
+            zbuf = zbuf[k // 2 :: k, k // 2 :: k]
+        image = np.ascontiguousarray(image, dtype=np.uint8)
+        return (image, np.ascontiguousarray(zbuf)) if depth else image
 
 
 _SHARED: dict[str, Renderer] = {}

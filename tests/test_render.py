@@ -119,3 +119,24 @@ def test_missing_gl_library_says_what_to_install(monkeypatch):
     with pytest.raises(render.RenderUnavailableError, match="apt-get install") as err:
         Renderer(size=(8, 8))
     assert name in str(err.value).lower()
+
+
+@pytest.mark.render
+@needs_gl
+def test_supersampling_is_a_box_filter_of_the_larger_render(renderer):
+    """The default 2x supersampled image equals a plain render at twice the size, box-filtered;
+    its silhouette has partial-coverage pixels where a plain render has only hard edges."""
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.35)
+    assert renderer.supersample == 2
+    image, depth = renderer.render(mesh, "three_quarter", depth=True)
+    with Renderer(size=(2 * H, 2 * W), supersample=1) as big, Renderer(size=(H, W), supersample=1) as plain:
+        large, large_depth = big.render(mesh, "three_quarter", depth=True)
+        hard = plain.render(mesh, "three_quarter")
+    filtered = np.rint(large.reshape(H, 2, W, 2, 3).mean(axis=(1, 3)))
+    assert np.abs(filtered - image).max() <= 1
+    np.testing.assert_array_equal(depth, large_depth[1::2, 1::2])
+    assert foreground(hard).mean() == pytest.approx(foreground(image).mean(), rel=0.05)
+    grey = image.min(axis=2)
+    assert ((grey > 235) & (grey < 250)).sum() > ((hard.min(axis=2) > 235) & (hard.min(axis=2) < 250)).sum()
+    with pytest.raises(ValueError, match="supersample"):
+        Renderer(size=(H, W), supersample=0)
