@@ -17,10 +17,10 @@ dataset=()
 [ -n "${DATASET_DIR:-}" ] && dataset=(--dataset-dir "$DATASET_DIR")
 # Items are class:kind[:steps]; steps overrides the profile's train.steps for that model.
 # Order: what the figures need first (the LFG and HFG of the chair), then the rest. At the cpu
-# profile the chair and table LFGs train 4000 steps: at 2000 their thin parts were still
-# mostly missing (see README, "Status").
+# profile the chair LFG trains 3000 steps: at 2000 its samples were still too fragmentary
+# (see README, "Status").
 if [ "$profile" = cpu ]; then
-  default_order="chair:lfg:4000 chair:hfg table:lfg:4000 car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
+  default_order="chair:lfg:3000 chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
 else
   default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
 fi
