@@ -1,7 +1,7 @@
 # kind: lfg
 # category: chair
-# manifest_hash: b841dc2e1145b6a943895e14735ca571de402abb0716f39b5ebdae90d3ff44fa
-# git_rev: 4ea9528e8937c1d37631997baca41024998b7c36+dirty
+# manifest_hash: 8389904940f3a85198e3bcf8f5bc43a16d502a1dc03f3ae9d122eb62c0319271
+# git_rev: 01670c64fd49e0d05b3f228b8cd3aa0f32e6c016+dirty
 # seed: 0
 name: cpu
 data:
@@ -42,7 +42,7 @@ voxel:
   kernel_size: 4
 train:
   batch_size: 16
-  steps: 2000
+  steps: 3000
   lr_g: 0.0005
   lr_d: 0.0002
   beta1: 0.5
