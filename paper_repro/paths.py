@@ -81,8 +81,13 @@ def checkpoint_dir(profile: str, category: str, model: str, root: Path | None = 
 
 
 def git_revision() -> str:
-    """The repository's current commit (with ``+dirty`` when the tree has changes), or
-    ``"unknown"`` outside a git checkout. Saved beside checkpoints, datasets and figures."""
+    """The repository's current commit (with ``+dirty`` when tracked files have changes), or
+    ``"unknown"`` outside a git checkout. Saved beside checkpoints, datasets and figures.
+
+    Changes under ``figures/`` and ``results/`` do not count: they are this code's outputs,
+    and ``make figures`` rewrites them as it goes, so counting them would mark every figure
+    after the first as made by a dirty tree.
+    """
     import subprocess
 
     try:
@@ -90,7 +95,8 @@ def git_revision() -> str:
             ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, check=True, timeout=10
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_ROOT,
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)figures",
+             ":(exclude)results"], cwd=REPO_ROOT,
             capture_output=True, text=True, timeout=10,
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
