@@ -191,3 +191,16 @@ def test_evaluation_figures_panels(smoke_run):
     drawn = [a for a in bars.axes if a.axison]
     assert len(drawn) == len(METRICS)
     assert [t.get_text() for t in drawn[0].get_xticklabels()] == ["car"]
+
+
+def test_stored_paths_are_relative_to_the_repository(tmp_path):
+    """A committed evaluation names shipped checkpoints relative to the repository root, so
+    another clone recognises them (and re-evaluates nothing); outside paths stay absolute."""
+    from paper_repro import paths
+    from paper_repro.evaluate import _from_record, _repo_relative
+
+    inside = paths.REPO_ROOT / "checkpoints" / "cpu" / "chair" / "lfg"
+    assert _repo_relative(inside) == "checkpoints/cpu/chair/lfg"
+    assert _from_record("checkpoints/cpu/chair/lfg") == inside
+    outside = tmp_path.resolve() / "run"
+    assert _repo_relative(outside) == str(outside) and _from_record(str(outside)) == outside
