@@ -20,6 +20,8 @@ hfg:
   disc_layers: 2
 train:
   batch_size: 16
+  # The shipped chair LFG was trained 3000 steps (`checkpoints/train_all.sh`, `--steps 3000`);
+  # notebooks run with train=True use this value for every model.
   steps: 2000
   checkpoint_every: 200
   log_every: 10
