@@ -19,12 +19,9 @@ dataset=()
 # Order: what the figures need first (the LFG and HFG of the chair), then the rest. At the cpu
 # profile the chair LFG trains 3000 steps: at 2000 its samples were still too fragmentary
 # (see README, "Status").
-if [ "$profile" = cpu ]; then
-  default_order="chair:lfg:3000 chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
-else
-  default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
-fi
-order=${TRAIN_ORDER:-$default_order}
+chair_lfg=chair:lfg
+[ "$profile" = cpu ] && chair_lfg=chair:lfg:3000
+order=${TRAIN_ORDER:-"$chair_lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"}
 for item in $order; do
   IFS=: read -r category kind steps <<< "$item"
   steps_arg=()

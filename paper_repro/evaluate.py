@@ -238,7 +238,7 @@ def results_root(profile_name: str | None = None) -> Path:
         return Path(os.environ[RESULTS_ENV]).resolve()
     if profile_name == "smoke":
         return paths.build_dir() / "results"
-    return paths.REPO_ROOT / "results"
+    return paths.RESULTS_DIR
 
 
 def results_path(profile_name: str, out_dir: str | os.PathLike | None = None) -> Path:
@@ -482,24 +482,9 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _repo_relative(path: Path) -> str:
-    """``path`` relative to the repository root when inside it (so a stored evaluation stays
-    valid in another clone), else absolute; :func:`_from_record` reverses it."""
-    path = Path(path).resolve()
-    try:
-        return path.relative_to(paths.REPO_ROOT.resolve()).as_posix()
-    except ValueError:
-        return str(path)
-
-
-def _from_record(value: str) -> Path:
-    path = Path(value)
-    return path if path.is_absolute() else paths.REPO_ROOT / path
-
-
 def _checkpoint_record(meta: dict, folder: Path, manifest_hash: str) -> dict:
     path = Path(meta["path"])
-    return {"folder": _repo_relative(folder), "file": _repo_relative(path), "sha256": _sha256(path),
+    return {"folder": paths.repo_relative(folder), "file": paths.repo_relative(path), "sha256": _sha256(path),
             "step": meta["step"],
             "git_rev": meta["git_rev"], "manifest_hash": meta["manifest_hash"],
             "trained_on_this_dataset": meta["manifest_hash"] == manifest_hash}
@@ -685,7 +670,7 @@ def evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, *, n: in
                                   mask=spectral["mask"], points=points, seed=seed, n_boot=n_boot, device=device,
                                   progress=progress)
         entry = {
-            "dataset": {"folder": _repo_relative(dataset), "manifest_hash": manifest["manifest_hash"],
+            "dataset": {"folder": paths.repo_relative(dataset), "manifest_hash": manifest["manifest_hash"],
                         "splits": manifest["splits"], "n_test": int(len(test))},
             **provenance,
             "n": n_class,
@@ -710,9 +695,9 @@ def _stale(results: Mapping, train: bool) -> str | None:
     for category, entry in results["classes"].items():
         for kind, rec in entry["checkpoints"].items():
             shipped = None if train else shipped_dir(profile, category, kind)
-            if shipped is not None and _from_record(rec["folder"]).resolve() != shipped.resolve():
+            if shipped is not None and paths.from_repo_relative(rec["folder"]).resolve() != shipped.resolve():
                 return f"{category}/{kind}: a shipped checkpoint appeared at {shipped}"
-            path = _from_record(rec["file"])
+            path = paths.from_repo_relative(rec["file"])
             if not path.is_file() or _sha256(path) != rec["sha256"]:
                 return f"{category}/{kind}: {path} changed since the evaluation"
     return None

@@ -19,6 +19,7 @@ __all__ = [
     "REPO_ROOT",
     "CONFIGS_DIR",
     "FIGURES_DIR",
+    "RESULTS_DIR",
     "NOTEBOOKS_DIR",
     "CHECKPOINTS_DIR",
     "BUILD_DIR",
@@ -31,12 +32,15 @@ __all__ = [
     "dataset_dir",
     "shapenet_root",
     "checkpoint_dir",
+    "repo_relative",
+    "from_repo_relative",
     "git_revision",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 CONFIGS_DIR = REPO_ROOT / "configs"
 FIGURES_DIR = REPO_ROOT / "figures"
+RESULTS_DIR = REPO_ROOT / "results"  # committed evaluation tables (paper_repro.evaluate)
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 CHECKPOINTS_DIR = REPO_ROOT / "checkpoints"  # shipped, committed CPU checkpoints
 BUILD_DIR = REPO_ROOT / "build"  # executed notebooks, scratch output; not in git
@@ -80,6 +84,23 @@ def checkpoint_dir(profile: str, category: str, model: str, root: Path | None = 
     return (Path(root) if root is not None else CHECKPOINTS_DIR) / profile / category / model
 
 
+def repo_relative(path: str | os.PathLike) -> str:
+    """``path`` relative to :data:`REPO_ROOT` (POSIX form) when inside it, else absolute: what
+    a committed record should name, so that it stays valid in another clone.
+    :func:`from_repo_relative` reverses it."""
+    path = Path(path).resolve()
+    try:
+        return path.relative_to(REPO_ROOT).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def from_repo_relative(value: str) -> Path:
+    """The path a :func:`repo_relative` string names, on this machine."""
+    path = Path(value)
+    return path if path.is_absolute() else REPO_ROOT / path
+
+
 def git_revision() -> str:
     """The repository's current commit (with ``+dirty`` when tracked files have changes), or
     ``"unknown"`` outside a git checkout. Saved beside checkpoints, datasets and figures.
@@ -95,8 +116,8 @@ def git_revision() -> str:
             ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, check=True, timeout=10
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)figures",
-             ":(exclude)results"], cwd=REPO_ROOT,
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+             *(f":(exclude){d.relative_to(REPO_ROOT)}" for d in (FIGURES_DIR, RESULTS_DIR))], cwd=REPO_ROOT,
             capture_output=True, text=True, timeout=10,
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):

@@ -196,11 +196,10 @@ def test_evaluation_figures_panels(smoke_run):
 def test_stored_paths_are_relative_to_the_repository(tmp_path):
     """A committed evaluation names shipped checkpoints relative to the repository root, so
     another clone recognises them (and re-evaluates nothing); outside paths stay absolute."""
-    from paper_repro import paths
-    from paper_repro.evaluate import _from_record, _repo_relative
+    from paper_repro.paths import REPO_ROOT, from_repo_relative, repo_relative
 
-    inside = paths.REPO_ROOT / "checkpoints" / "cpu" / "chair" / "lfg"
-    assert _repo_relative(inside) == "checkpoints/cpu/chair/lfg"
-    assert _from_record("checkpoints/cpu/chair/lfg") == inside
+    inside = REPO_ROOT / "checkpoints" / "cpu" / "chair" / "lfg"
+    assert repo_relative(inside) == "checkpoints/cpu/chair/lfg"
+    assert from_repo_relative("checkpoints/cpu/chair/lfg") == inside
     outside = tmp_path.resolve() / "run"
-    assert _repo_relative(outside) == str(outside) and _from_record(str(outside)) == outside
+    assert repo_relative(outside) == str(outside) and from_repo_relative(str(outside)) == outside

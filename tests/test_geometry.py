@@ -250,14 +250,18 @@ def test_rotated_soup_matches_the_exact_union():
     assert np.abs(ours - exact).max() < 1e-5
 
 
+def libigl_reference(v, f, r=R):
+    """Grid points ``(r^3, 3)``, libigl's unsigned distance and exact winding number there."""
+    p = grid_points(r)
+    return p, np.sqrt(igl.point_mesh_squared_distance(p, v, f)[0]), igl.winding_number(v, f, p)
+
+
 def test_igl_winding_number_distance_is_not_eq1():
     """libigl 2.6.3's WINDING_NUMBER signed distance is (1 - 2w) d: wrong wherever w is not
     0 or 1, as inside the overlaps of a soup; ours is exact there."""
     v, f = boxes_soup(SOUP_BOXES)
-    p = grid_points(R)
+    p, d, w = libigl_reference(v, f)
     s, _, _, _ = igl.signed_distance(p, v, f, igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)
-    d = np.sqrt(igl.point_mesh_squared_distance(p, v, f)[0])
-    w = igl.winding_number(v, f, p)
     assert np.allclose(s, (1 - 2 * w) * d, atol=1e-9)
     exact = union_of_boxes_sdf(SOUP_BOXES, p)
     assert np.abs(-s - exact).max() > 0.05  # more than 1.5 voxels off
@@ -329,9 +333,7 @@ def test_chair_soup_matches_its_union(testdata):
 
 def test_watertight_spot_equals_plain_distance_and_winding_sign(testdata):
     v, f = testdata("spot.obj")
-    p = grid_points(R)
-    d = np.sqrt(igl.point_mesh_squared_distance(p, v, f)[0])
-    w = igl.winding_number(v, f, p)
+    p, d, w = libigl_reference(v, f)
     ours = geo.mesh_to_sdf(v, f, R).ravel()
     assert np.all((ours > 0) == (w > 0.5))
     assert np.abs(np.abs(ours) - d).max() < 1e-6  # no hidden faces: nothing clipped
@@ -339,9 +341,7 @@ def test_watertight_spot_equals_plain_distance_and_winding_sign(testdata):
 
 def test_open_spot_with_holes(testdata):
     v, f = testdata("spot_holes.obj")
-    p = grid_points(R)
-    d = np.sqrt(igl.point_mesh_squared_distance(p, v, f)[0])
-    w = igl.winding_number(v, f, p)
+    p, d, w = libigl_reference(v, f)
     ours = geo.mesh_to_sdf(v, f, R).ravel()
     assert np.all((ours > 0) == (w > 0.5))
     assert (w > 0.9).sum() > 1000 and np.all(ours[w > 0.9] > 0) and np.all(ours[w < 0.1] < 0)
