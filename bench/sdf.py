@@ -2,7 +2,7 @@
 
     python bench/sdf.py [--resolutions 64 128] [--repeat 3] [--meshes spot.obj counter.stl]
 
-On the test meshes of ``../shared/testdata/meshes`` (each normalized by ``normalize_mesh``),
+On the test meshes of ``assets/meshes`` (each normalized by ``normalize_mesh``),
 at every resolution, this times
 
 - ``igl``: ``igl.signed_distance(P, V, F, SIGNED_DISTANCE_TYPE_WINDING_NUMBER)``, sign flipped
@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from paper_repro.geometry import load_mesh, mesh_to_sdf, normalize_mesh  # noqa: E402
 from paper_repro.grid import grid_points  # noqa: E402
-from paper_repro.paths import TEST_MESHES_DIR  # noqa: E402
+from paper_repro.paths import MESHES_DIR  # noqa: E402
 
 MESHES = ("chair_6boxes.obj", "fuze.obj", "spot.obj", "spot_holes.obj", "counter.stl")
 
@@ -43,7 +43,7 @@ def cases(args):
     """Yield ``(name, vertices, faces, R, grid points)`` for every mesh and resolution asked,
     each mesh normalised into the unit cube as the dataset builder does."""
     for name in args.meshes:
-        v, f = load_mesh(TEST_MESHES_DIR / name)
+        v, f = load_mesh(MESHES_DIR / name)
         v, _ = normalize_mesh(v)
         for r in args.resolutions:
             yield name, v, f, r, grid_points(r)

@@ -23,8 +23,7 @@ __all__ = [
     "NOTEBOOKS_DIR",
     "CHECKPOINTS_DIR",
     "BUILD_DIR",
-    "SHARED_DIR",
-    "TEST_MESHES_DIR",
+    "MESHES_DIR",
     "data_dir",
     "figures_dir",
     "build_dir",
@@ -44,8 +43,9 @@ RESULTS_DIR = REPO_ROOT / "results"  # committed evaluation tables (paper_repro.
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 CHECKPOINTS_DIR = REPO_ROOT / "checkpoints"  # shipped, committed CPU checkpoints
 BUILD_DIR = REPO_ROOT / "build"  # executed notebooks, scratch output; not in git
-SHARED_DIR = REPO_ROOT.parent / "shared"
-TEST_MESHES_DIR = SHARED_DIR / "testdata" / "meshes"
+#: Five real, freely licensed meshes (soup, holes, several shells; licences in its README.md),
+#: used by the tests, notebook 01 and the SDF benchmark. Inside the repository: a clone stands alone.
+MESHES_DIR = REPO_ROOT / "assets" / "meshes"
 
 
 def data_dir() -> Path:

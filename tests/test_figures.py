@@ -40,7 +40,7 @@ from paper_repro.figures import (
     winding_sign_figure,
 )
 from paper_repro.grid import grid_points
-from paper_repro.paths import TEST_MESHES_DIR
+from paper_repro.paths import MESHES_DIR
 from paper_repro.render import gl_unavailable_reason
 from paper_repro.sampling import Stages
 from paper_repro.spectral import split
@@ -132,9 +132,8 @@ def test_ray_parity_is_exact_on_a_closed_mesh_and_wrong_behind_a_hole():
     assert (inside != truth).sum() > 20  # rays along +x leave through the hole
 
 
-@pytest.mark.skipif(not (TEST_MESHES_DIR / "spot_holes.obj").is_file(), reason="shared test meshes missing")
 def test_sign_comparison_on_open_mesh():
-    comp = sign_comparison(TEST_MESHES_DIR / "spot_holes.obj", R)
+    comp = sign_comparison(MESHES_DIR / "spot_holes.obj", R)
     assert comp.name == "spot_holes" and comp.sdf.shape == (R, R, R)
     assert set(comp.naive) == {"pseudonormal", "ray parity (+x)"}
     assert (comp.sdf > 0).any()

@@ -2,7 +2,7 @@
 
 Analytic shapes (sphere, box, torus) check distances and signs; soups of overlapping boxes
 check that hidden faces are clipped, against the exact SDF of the union of the boxes; the real
-meshes of ../shared/testdata/meshes check soups, holes and several shells; a marching-cubes
+meshes of assets/meshes check soups, holes and several shells; a marching-cubes
 round trip checks the grid convention; small bad files check every load error.
 """
 
@@ -18,7 +18,7 @@ from skimage.measure import marching_cubes
 
 from paper_repro import geometry as geo
 from paper_repro.grid import cell_centres, grid_origin, grid_points, voxel_size
-from paper_repro.paths import TEST_MESHES_DIR
+from paper_repro.paths import MESHES_DIR
 
 R = 32  # grids here are small: these tests share two CPU cores
 
@@ -94,7 +94,7 @@ def rotation(seed: int = 3) -> np.ndarray:
 @pytest.fixture(scope="module")
 def testdata():
     def load(name):
-        v, f = geo.load_mesh(TEST_MESHES_DIR / name)
+        v, f = geo.load_mesh(MESHES_DIR / name)
         return geo.normalize_mesh(v)[0], f
 
     return load
@@ -319,7 +319,7 @@ def test_inside_out_mesh_bounds_no_solid():
 
 
 # --------------------------------------------------------------------------------------------
-# The real test meshes (../shared/testdata/meshes/README.md)
+# The real test meshes (assets/meshes/README.md)
 # --------------------------------------------------------------------------------------------
 
 
