@@ -28,7 +28,7 @@ from pathlib import Path
 
 import torch
 
-from paper_repro.checkpoint import WEIGHTS_NAME
+from paper_repro.paths import WEIGHTS_NAME
 from paper_repro.config import load_profile
 from paper_repro.data.build import ensure_dataset, load_split
 from paper_repro.evaluate import evaluate

@@ -47,14 +47,13 @@ from torch import nn
 
 from .config import ConfigError, Profile, profile_from_dict
 from .io import atomic_path
+from .paths import CHECKPOINT_NAME, WEIGHTS_NAME
 from .models import build_models
 
 __all__ = [
     "CHECKPOINT_FORMAT",
     "WEIGHTS_FORMAT",
     "FORMAT_VERSION",
-    "CHECKPOINT_NAME",
-    "WEIGHTS_NAME",
     "CheckpointError",
     "capture_rng",
     "restore_rng",
@@ -70,8 +69,6 @@ __all__ = [
 CHECKPOINT_FORMAT = "paper_repro.checkpoint"
 WEIGHTS_FORMAT = "paper_repro.weights"
 FORMAT_VERSION = 1
-CHECKPOINT_NAME = "checkpoint.pt"
-WEIGHTS_NAME = "generator.pt"
 
 _REQUIRED = {
     CHECKPOINT_FORMAT: (

@@ -90,7 +90,7 @@ Outputs
 ``<out>/<profile>/evaluation.json`` (the dict :func:`evaluate` returns: settings, git revision,
 dataset and checkpoint provenance, timings, peak memory, every interval, spectra) and
 ``evaluation.md`` (:func:`evaluation_markdown`), both written atomically. ``<out>`` defaults to
-:func:`results_root`.
+:func:`paper_repro.paths.results_root`.
 
 Example
 -------
@@ -125,6 +125,8 @@ from .data.build import ensure_dataset, load_manifest, load_split
 from .geometry import scale_sdf, unscale_sdf
 from .io import atomic_write_json, atomic_write_text
 from .mesh import field_to_mesh, voxels_to_mesh
+from .paths import results_path
+from .provenance import git_revision
 from .pretrained import ensure_trained, shipped_dir
 from .sampling import Sampler, VoxelSampler, symmetrize
 
@@ -137,10 +139,7 @@ __all__ = [
     "MESH_SETTINGS",
     "VOXEL_THRESHOLD",
     "MIN_SAMPLES",
-    "RESULTS_ENV",
     "RowSamples",
-    "results_root",
-    "results_path",
     "sample_rows",
     "evaluate_rows",
     "compare_rows",
@@ -164,9 +163,6 @@ VOXEL_THRESHOLD = 0.5
 
 #: Fewest samples (and references) behind both intervals for :func:`compare_rows` to judge.
 MIN_SAMPLES = 5
-
-#: Environment variable overriding :func:`results_root`.
-RESULTS_ENV = "PAPER_REPRO_RESULTS"
 
 
 @dataclass(frozen=True)
@@ -225,26 +221,6 @@ class RowSamples:
     name: str
     fields: np.ndarray
     kind: str = "sdf"
-
-
-# =========================================================================== paths
-def results_root(profile_name: str | None = None) -> Path:
-    """Root of the evaluation outputs: ``$PAPER_REPRO_RESULTS``, else ``<repo>/results``.
-
-    Smoke evaluations are scratch, like smoke runs: without the variable they go under
-    ``<build>/results`` (:func:`paper_repro.paths.build_dir`), never into the working tree.
-    """
-    if os.environ.get(RESULTS_ENV):
-        return Path(os.environ[RESULTS_ENV]).resolve()
-    if profile_name == "smoke":
-        return paths.build_dir() / "results"
-    return paths.RESULTS_DIR
-
-
-def results_path(profile_name: str, out_dir: str | os.PathLike | None = None) -> Path:
-    """``<out>/<profile>/evaluation.json`` (``out`` defaults to :func:`results_root`)."""
-    root = Path(out_dir) if out_dir is not None else results_root(profile_name)
-    return root / profile_name / "evaluation.json"
 
 
 # =========================================================================== intervals
@@ -619,7 +595,7 @@ def evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, *, n: in
     n_boot : bootstrap replicates per interval.
     device : where the generators run and the Chamfer matrices are computed.
     out_dir : root of the outputs (files go to ``<out_dir>/<profile>/``); default
-        :func:`results_root`.
+        :func:`paper_repro.paths.results_root`.
     train : retrain the models instead of loading shipped checkpoints.
     progress : progress bars.
 
@@ -648,7 +624,7 @@ def evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, *, n: in
                      "mesh_settings": MESH_SETTINGS, "voxel_threshold": VOXEL_THRESHOLD,
                      "interval": "percentile bootstrap, shifted so the replicates' median is the estimate"},
         "profile": profile_to_dict(profile),
-        "git_revision": paths.git_revision(),
+        "git_revision": git_revision(),
         "rows": list(ROWS),
         "metrics": [{"key": m.key, "label": m.label, "better": m.better, "scale": m.scale} for m in METRICS],
         "classes": {},

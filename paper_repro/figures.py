@@ -40,7 +40,8 @@ from matplotlib.figure import Figure  # noqa: E402
 from .geometry import gradient_norm, ray_parity_inside  # noqa: E402
 from .grid import cell_centres, grid_points, voxel_size  # noqa: E402
 from .io import atomic_write_bytes, atomic_write_json  # noqa: E402
-from .paths import figures_dir, git_revision  # noqa: E402
+from .paths import figures_dir  # noqa: E402
+from .provenance import git_revision  # noqa: E402
 from .render import View  # noqa: E402  (a dataclass; pyrender itself is imported only to render)
 
 __all__ = [
@@ -614,7 +615,7 @@ def _read_log(path: str | Path) -> dict[str, np.ndarray]:
 
 def _log_path(path: str | Path) -> Path:
     """A run folder's ``log.csv`` (see :mod:`paper_repro.training`), or the CSV itself."""
-    from .training import LOG_NAME
+    from .paths import LOG_NAME
 
     path = Path(path)
     return path / LOG_NAME if path.is_dir() else path

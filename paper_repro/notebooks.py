@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .paths import build_dir, NOTEBOOKS_DIR
+from .paths import FIGURES_ENV, NOTEBOOKS_DIR, build_dir
 
 __all__ = ["NotebookRun", "list_notebooks", "run_notebooks", "main"]
 
@@ -69,9 +69,9 @@ def run_notebooks(
     out_dir = Path(out_dir) if out_dir is not None else build_dir() / "notebooks" / profile
     out_dir.mkdir(parents=True, exist_ok=True)
     params = {"profile": profile, **(parameters or {})}
-    saved_env = os.environ.get("PAPER_REPRO_FIGURES")
+    saved_env = os.environ.get(FIGURES_ENV)
     if figures_dir is not None:
-        os.environ["PAPER_REPRO_FIGURES"] = str(Path(figures_dir).resolve())
+        os.environ[FIGURES_ENV] = str(Path(figures_dir).resolve())
     runs = []
     try:
         for book in list_notebooks(only):
@@ -86,9 +86,9 @@ def run_notebooks(
     finally:
         if figures_dir is not None:
             if saved_env is None:
-                os.environ.pop("PAPER_REPRO_FIGURES", None)
+                os.environ.pop(FIGURES_ENV, None)
             else:
-                os.environ["PAPER_REPRO_FIGURES"] = saved_env
+                os.environ[FIGURES_ENV] = saved_env
     log(f"{'total':<32s} {sum(r.seconds for r in runs):7.1f} s")
     return runs
 

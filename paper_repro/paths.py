@@ -1,6 +1,7 @@
-"""Every path the project uses, anchored at the repository root (never the working folder).
+"""Every file name, folder name and environment variable the project uses, in one place.
 
-Environment overrides let a user keep large data elsewhere:
+Folders are anchored at the repository root (never the working folder). Environment
+overrides let a user keep large data and outputs elsewhere:
 
 - ``PAPER_REPRO_DATA``: where built SDF datasets live (default ``<repo>/data``).
 - ``PAPER_REPRO_SHAPENET``: a local ShapeNetCore v1 or v2 tree (no default).
@@ -8,6 +9,19 @@ Environment overrides let a user keep large data elsewhere:
   suite points it at a scratch folder so smoke runs never overwrite the reference figures.
 - ``PAPER_REPRO_BUILD``: scratch output outside git (default ``<repo>/build``): executed
   notebooks, samples, and runs trained on demand (``<build>/runs/<profile>/<class>/<kind>``).
+- ``PAPER_REPRO_RESULTS``: where evaluation tables go (default ``<repo>/results``; smoke
+  evaluations default to ``<build>/results``).
+- ``PAPER_REPRO_GL``: offscreen GL backend, ``osmesa`` (default) or ``egl``.
+
+Layout of the things this project writes (each name below is the only spelling in the code):
+
+- dataset ``<data>/<source>/r<R>/<class>/``: :data:`SDF_NAME`, :data:`MANIFEST_NAME`,
+  ``shards/`` (:data:`SHARDS_DIRNAME`), the builder's lock :data:`LOCK_NAME`;
+- training run or shipped model ``<run>/``: :data:`CHECKPOINT_NAME` (resumable state),
+  :data:`WEIGHTS_NAME` (generator only, what is shipped), :data:`LOG_NAME`,
+  :data:`CONFIG_NAME`, :data:`COMMAND_NAME`, :data:`LOCK_NAME`;
+- samples ``<out>/``: :data:`LATENTS_NAME`, :data:`SAMPLES_MANIFEST_NAME`;
+- evaluation ``<results>/<profile>/``: :data:`EVALUATION_JSON`, :data:`EVALUATION_MD`.
 """
 
 from __future__ import annotations
@@ -24,22 +38,44 @@ __all__ = [
     "CHECKPOINTS_DIR",
     "BUILD_DIR",
     "MESHES_DIR",
+    "DATA_ENV",
+    "SHAPENET_ENV",
+    "FIGURES_ENV",
+    "BUILD_ENV",
+    "RESULTS_ENV",
+    "GL_ENV",
+    "SDF_NAME",
+    "MANIFEST_NAME",
+    "SHARDS_DIRNAME",
+    "LOCK_NAME",
+    "CHECKPOINT_NAME",
+    "WEIGHTS_NAME",
+    "LOG_NAME",
+    "CONFIG_NAME",
+    "COMMAND_NAME",
+    "LATENTS_NAME",
+    "SAMPLES_MANIFEST_NAME",
+    "EVALUATION_JSON",
+    "EVALUATION_MD",
+    "FIGURE_META_SUFFIX",
     "data_dir",
     "figures_dir",
     "build_dir",
+    "results_root",
+    "results_path",
     "run_dir",
     "dataset_dir",
     "shapenet_root",
     "checkpoint_dir",
     "repo_relative",
     "from_repo_relative",
-    "git_revision",
 ]
 
+# ----------------------------------------------------------------------------- folders
 REPO_ROOT = Path(__file__).resolve().parent.parent
 CONFIGS_DIR = REPO_ROOT / "configs"
 FIGURES_DIR = REPO_ROOT / "figures"
-RESULTS_DIR = REPO_ROOT / "results"  # committed evaluation tables (paper_repro.evaluate)
+RESULTS_DIR = REPO_ROOT / "results"  # committed evaluation tables (paper_repro.evaluation)
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 CHECKPOINTS_DIR = REPO_ROOT / "checkpoints"  # shipped, committed CPU checkpoints
 BUILD_DIR = REPO_ROOT / "build"  # executed notebooks, scratch output; not in git
@@ -47,20 +83,68 @@ BUILD_DIR = REPO_ROOT / "build"  # executed notebooks, scratch output; not in gi
 #: used by the tests, notebook 01 and the SDF benchmark. Inside the repository: a clone stands alone.
 MESHES_DIR = REPO_ROOT / "assets" / "meshes"
 
+# ----------------------------------------------------------------------------- environment
+DATA_ENV = "PAPER_REPRO_DATA"
+SHAPENET_ENV = "PAPER_REPRO_SHAPENET"
+FIGURES_ENV = "PAPER_REPRO_FIGURES"
+BUILD_ENV = "PAPER_REPRO_BUILD"
+RESULTS_ENV = "PAPER_REPRO_RESULTS"
+GL_ENV = "PAPER_REPRO_GL"
+
+# ----------------------------------------------------------------------------- file names
+SDF_NAME = "sdf.npy"  # (N, R, R, R) float32 stack of one class
+MANIFEST_NAME = "manifest.json"  # what a dataset class holds, with provenance and hashes
+SHARDS_DIRNAME = "shards"  # per-shape files of a build in progress
+LOCK_NAME = ".lock"  # one writer per dataset class and per run folder
+CHECKPOINT_NAME = "checkpoint.pt"  # full resumable state of a run
+WEIGHTS_NAME = "generator.pt"  # generator weights + metadata only (what is shipped)
+LOG_NAME = "log.csv"
+CONFIG_NAME = "config.yaml"  # resolved profile of a run
+COMMAND_NAME = "command.txt"  # the command line that trained a shipped model
+LATENTS_NAME = "z.npy"
+SAMPLES_MANIFEST_NAME = "samples.json"
+EVALUATION_JSON = "evaluation.json"
+EVALUATION_MD = "evaluation.md"
+FIGURE_META_SUFFIX = ".json"  # provenance sidecar beside every saved figure
+
+
+def _env_path(var: str, default: Path) -> Path:
+    value = os.environ.get(var)
+    return Path(value if value else default).resolve()
+
 
 def data_dir() -> Path:
     """Root of the built datasets (``$PAPER_REPRO_DATA`` or ``<repo>/data``)."""
-    return Path(os.environ.get("PAPER_REPRO_DATA", REPO_ROOT / "data")).resolve()
+    return _env_path(DATA_ENV, REPO_ROOT / "data")
 
 
 def figures_dir() -> Path:
     """Where figures are written (``$PAPER_REPRO_FIGURES`` or ``<repo>/figures``)."""
-    return Path(os.environ.get("PAPER_REPRO_FIGURES", FIGURES_DIR)).resolve()
+    return _env_path(FIGURES_ENV, FIGURES_DIR)
 
 
 def build_dir() -> Path:
     """Scratch output outside git (``$PAPER_REPRO_BUILD`` or ``<repo>/build``)."""
-    return Path(os.environ.get("PAPER_REPRO_BUILD", BUILD_DIR)).resolve()
+    return _env_path(BUILD_ENV, BUILD_DIR)
+
+
+def results_root(profile_name: str | None = None) -> Path:
+    """Root of the evaluation outputs: ``$PAPER_REPRO_RESULTS``, else ``<repo>/results``.
+
+    Smoke evaluations are scratch, like smoke runs: without the variable they go under
+    ``<build>/results``, never into the working tree.
+    """
+    if os.environ.get(RESULTS_ENV):
+        return Path(os.environ[RESULTS_ENV]).resolve()
+    if profile_name == "smoke":
+        return build_dir() / "results"
+    return RESULTS_DIR
+
+
+def results_path(profile_name: str, out_dir: str | os.PathLike | None = None) -> Path:
+    """``<out>/<profile>/evaluation.json`` (``out`` defaults to :func:`results_root`)."""
+    root = Path(out_dir) if out_dir is not None else results_root(profile_name)
+    return root / profile_name / EVALUATION_JSON
 
 
 def run_dir(profile: str, category: str, kind: str) -> Path:
@@ -75,7 +159,7 @@ def dataset_dir(source: str, resolution: int, root: Path | None = None) -> Path:
 
 def shapenet_root() -> Path | None:
     """The local ShapeNetCore tree named by ``$PAPER_REPRO_SHAPENET``, or None."""
-    value = os.environ.get("PAPER_REPRO_SHAPENET")
+    value = os.environ.get(SHAPENET_ENV)
     return Path(value).resolve() if value else None
 
 
@@ -99,27 +183,3 @@ def from_repo_relative(value: str) -> Path:
     """The path a :func:`repo_relative` string names, on this machine."""
     path = Path(value)
     return path if path.is_absolute() else REPO_ROOT / path
-
-
-def git_revision() -> str:
-    """The repository's current commit (with ``+dirty`` when tracked files have changes), or
-    ``"unknown"`` outside a git checkout. Saved beside checkpoints, datasets and figures.
-
-    Changes under ``figures/`` and ``results/`` do not count: they are this code's outputs,
-    and ``make figures`` rewrites them as it goes, so counting them would mark every figure
-    after the first as made by a dirty tree.
-    """
-    import subprocess
-
-    try:
-        rev = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, check=True, timeout=10
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
-             *(f":(exclude){d.relative_to(REPO_ROOT)}" for d in (FIGURES_DIR, RESULTS_DIR))], cwd=REPO_ROOT,
-            capture_output=True, text=True, timeout=10,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return rev + ("+dirty" if dirty else "")

@@ -24,7 +24,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from .checkpoint import CHECKPOINT_NAME, WEIGHTS_NAME, CheckpointError, load_checkpoint
+from .checkpoint import CheckpointError, load_checkpoint
+from .paths import CHECKPOINT_NAME, WEIGHTS_NAME
 from .config import CATEGORIES, load_profile
 from .paths import checkpoint_dir, run_dir
 

@@ -29,8 +29,9 @@ from typing import Sequence
 
 import numpy as np
 
+from .paths import GL_ENV
+
 __all__ = [
-    "GL_ENV",
     "GL_BACKENDS",
     "RenderUnavailableError",
     "View",
@@ -46,7 +47,6 @@ __all__ = [
 ]
 
 #: Environment variable naming the GL backend: ``osmesa`` (default) or ``egl``.
-GL_ENV = "PAPER_REPRO_GL"
 GL_BACKENDS = ("osmesa", "egl")
 
 #: What to install when a backend's library is missing.

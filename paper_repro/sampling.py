@@ -48,7 +48,8 @@ from .grid import SYMMETRY_AXIS
 from .io import atomic_path, atomic_save_npy, atomic_write_json
 from .mesh import MESH_FORMATS, EmptySurfaceError, export_mesh, field_to_mesh, voxels_to_mesh
 from .models.lfg import sample_z
-from .paths import build_dir, checkpoint_dir, git_revision
+from .paths import LATENTS_NAME, SAMPLES_MANIFEST_NAME, build_dir, checkpoint_dir
+from .provenance import git_revision
 from .spectral import lowpass
 
 __all__ = [
@@ -439,7 +440,7 @@ def write_samples(
     if unknown:
         raise ValueError(f"unknown output format {unknown[0]!r} (known: png, {', '.join(MESH_FORMATS)})")
     z = torch.as_tensor(z, dtype=torch.float32)
-    atomic_save_npy(out / "z.npy", z.numpy())
+    atomic_save_npy(out / LATENTS_NAME, z.numpy())
     renderer = None
     if "png" in formats:
         from .render import Renderer
@@ -504,7 +505,7 @@ def write_samples(
         "checkpoints": sampler.meta,
         **dict(meta or {}),
     }
-    atomic_write_json(out / "samples.json", manifest)
+    atomic_write_json(out / SAMPLES_MANIFEST_NAME, manifest)
     return manifest
 
 

@@ -91,9 +91,7 @@ from tqdm.auto import tqdm
 
 from .checkpoint import (
     CHECKPOINT_FORMAT,
-    CHECKPOINT_NAME,
     FORMAT_VERSION,
-    WEIGHTS_NAME,
     CheckpointError,
     capture_rng,
     check_resumable,
@@ -110,7 +108,8 @@ from .geometry import scale_sdf
 from .io import atomic_write_text
 from .models import build_models
 from .models.lfg import sample_z
-from .paths import git_revision, run_dir
+from .paths import CHECKPOINT_NAME, CONFIG_NAME, LOG_NAME, WEIGHTS_NAME, run_dir
+from .provenance import git_revision
 from .spectral import split
 
 __all__ = [
@@ -132,8 +131,6 @@ __all__ = [
     "run_cli",
 ]
 
-LOG_NAME = "log.csv"
-CONFIG_NAME = "config.yaml"
 TENSORBOARD_DIR = "tensorboard"
 LOG_COLUMNS = ("step", "loss_d", "loss_g", "loss_l1", "d_acc", "d_skipped", "skip_rate", "seconds")
 _SPLIT_CHUNK = 32  # fields per FFT batch when precomputing the HFG's pairs

@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 import torch
 
+from paper_repro.paths import CHECKPOINT_NAME, WEIGHTS_NAME
 from paper_repro.checkpoint import (
-    CHECKPOINT_NAME,
-    WEIGHTS_NAME,
     CheckpointError,
     capture_rng,
     check_resumable,
@@ -27,7 +26,7 @@ from paper_repro.config import load_profile, profile_to_dict
 from paper_repro.models import sample_z
 from paper_repro.training import train_on_arrays
 
-from test_training import sphere_fields
+from conftest import random_spheres
 
 SMOKE = load_profile("smoke")
 KEYS = {
@@ -40,7 +39,7 @@ KEYS = {
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    train_on_arrays("lfg", SMOKE, sphere_fields(8, SMOKE.data.resolution), out, category="chair",
+    train_on_arrays("lfg", SMOKE, random_spheres(8, SMOKE.data.resolution), out, category="chair",
                     manifest_hash="abc123", steps=2, progress=False)
     return out
 
@@ -135,10 +134,10 @@ def test_resume_under_another_profile_is_rejected(run_dir, tmp_path):
     out = tmp_path / "run"
     shutil.copytree(run_dir, out)
     with pytest.raises(CheckpointError, match="different profile"):
-        train_on_arrays("lfg", wider, sphere_fields(8, 16), out, category="chair", manifest_hash="abc123",
+        train_on_arrays("lfg", wider, random_spheres(8, 16), out, category="chair", manifest_hash="abc123",
                         resume=True, progress=False)
     with pytest.raises(CheckpointError, match="manifest_hash 'abc123', not 'other'"):
-        train_on_arrays("lfg", SMOKE, sphere_fields(8, 16), out, category="chair", manifest_hash="other",
+        train_on_arrays("lfg", SMOKE, random_spheres(8, 16), out, category="chair", manifest_hash="other",
                         resume=True, progress=False)
 
 

@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from paper_repro import geometry, paths
+from paper_repro import geometry
 from paper_repro.cli import main
 from paper_repro.config import load_profile
 from paper_repro.data import build as B
 from paper_repro.data import procedural, shapenet
+from paper_repro.provenance import git_revision
 from paper_repro.data.build import assign_split, build_dataset, ensure_dataset, load_manifest, load_split
 
 R = 16
@@ -117,7 +118,7 @@ def test_procedural_build_end_to_end(tmp_path):
         assert manifest["array"]["shape"] == [3, R, R, R] and manifest["n_ok"] == 3
         assert manifest["build"]["resolution"] == R and manifest["build"]["seed"] == 0
         assert manifest["build"]["padding"] == 0.05
-        assert manifest["provenance"]["git_revision"] == paths.git_revision()
+        assert manifest["provenance"]["git_revision"] == git_revision()
         assert re.fullmatch(r"[0-9a-f]{40}(\+dirty)?|unknown", manifest["provenance"]["git_revision"])
         for entry in manifest["shapes"]:
             assert entry["status"] == "ok" and entry["source"] == "procedural" and entry["seed"] == 0

@@ -13,12 +13,12 @@ import json
 import numpy as np
 import pytest
 
+from conftest import sphere_sdf
 from paper_repro import cli
 from paper_repro.data.build import ensure_dataset, load_split
 from paper_repro.evaluate import (
     METRICS,
     MIN_SAMPLES,
-    RESULTS_ENV,
     ROWS,
     RowSamples,
     compare_rows,
@@ -26,10 +26,9 @@ from paper_repro.evaluate import (
     evaluate_rows,
     evaluation_markdown,
     load_or_evaluate,
-    results_path,
 )
 from paper_repro.geometry import scale_sdf
-from paper_repro.grid import grid_points
+from paper_repro.paths import RESULTS_ENV, results_path
 from paper_repro.sampling import Sampler, symmetrize
 
 KEYS = [m.key for m in METRICS]
@@ -59,7 +58,7 @@ def assert_interval(ci):
 
 
 def sphere_fields(n: int, radius: float = 0.3, r: int = 16) -> np.ndarray:
-    sdf = (radius - np.linalg.norm(grid_points(r), axis=1)).reshape(r, r, r)
+    sdf = sphere_sdf(r, radius)
     return np.repeat(scale_sdf(sdf, TRUNCATION)[None], n, axis=0)
 
 

@@ -14,6 +14,7 @@ import trimesh
 from matplotlib.figure import Figure
 from PIL import Image
 
+from conftest import needs_gl, sphere_sdf
 from paper_repro import figures
 from paper_repro.geometry import gradient_norm, ray_parity_inside
 from paper_repro.figures import (
@@ -41,20 +42,11 @@ from paper_repro.figures import (
 )
 from paper_repro.grid import grid_points
 from paper_repro.paths import MESHES_DIR
-from paper_repro.render import gl_unavailable_reason
 from paper_repro.sampling import Stages
 from paper_repro.spectral import split
 from paper_repro.training import LOG_COLUMNS
 
 R = 16
-GL_REASON = gl_unavailable_reason()
-needs_gl = pytest.mark.skipif(GL_REASON is not None, reason=f"no offscreen GL: {GL_REASON}")
-
-
-def sphere_sdf(res: int = R, radius: float = 0.3, centre=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """Exact SDF of a sphere, positive inside, (res, res, res) float32."""
-    d = np.linalg.norm(grid_points(res) - np.asarray(centre), axis=1)
-    return (radius - d).reshape((res,) * 3).astype(np.float32)
 
 
 def image(h: int = 40, w: int = 48, seed: int = 0) -> np.ndarray:
@@ -96,7 +88,7 @@ def test_expected_figures_names_say_which_paper_figure():
 
 def test_save_figure_writes_png_and_sidecar(tmp_path, monkeypatch):
     monkeypatch.setenv("PAPER_REPRO_FIGURES", str(tmp_path))
-    fig = field_slices([sphere_sdf()], ["sphere"])
+    fig = field_slices([sphere_sdf(R)], ["sphere"])
     path = save_figure(fig, "sec3_test", meta={"profile": "smoke", "seed": 3})
     assert path == tmp_path / "sec3_test.png"
     pixels = np.asarray(Image.open(path).convert("RGB"), dtype=np.float64)
@@ -167,12 +159,12 @@ def test_compose_scene_stands_rows_on_one_floor_inside_the_unit_cube():
 
 # --------------------------------------------------------------------------- figures
 def test_field_slices_panels():
-    fig = field_slices([sphere_sdf(), -sphere_sdf(), sphere_sdf(R, 0.1)], ["a", "b", "c"], axis=0)
+    fig = field_slices([sphere_sdf(R), -sphere_sdf(R), sphere_sdf(R, 0.1)], ["a", "b", "c"], axis=0)
     assert isinstance(fig, Figure) and len(image_axes(fig)) == 3
 
 
 def test_sdf_slices_figure_panels():
-    fig = sdf_slices_figure(sphere_sdf(), {"mesh": image(), "marching cubes": image(seed=1)})
+    fig = sdf_slices_figure(sphere_sdf(R), {"mesh": image(), "marching cubes": image(seed=1)})
     axes = image_axes(fig)
     assert len(axes) == 5
     assert [ax.get_xlabel() for ax in axes[2:]] == ["z", "x", "x"]  # side, top, front
@@ -180,13 +172,13 @@ def test_sdf_slices_figure_panels():
 
 
 def test_eikonal_figure_panels():
-    fig = eikonal_figure(sphere_sdf())
+    fig = eikonal_figure(sphere_sdf(R))
     hist, slice_ax = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"][:2]
     assert len(hist.patches) > 0 and len(slice_ax.images) == 1
 
 
 def test_winding_sign_figure_panels():
-    sdf = sphere_sdf()
+    sdf = sphere_sdf(R)
     wrong = sdf > 0
     wrong[3:5] = ~wrong[3:5]
     comps = [SignComparison("a", sdf, {"m1": sdf > 0, "m2": wrong}),
@@ -226,7 +218,7 @@ def test_collage_figure_panels_and_labels():
 
 
 def test_frequency_split_figure_panels():
-    field = sphere_sdf() / 0.25
+    field = sphere_sdf(R) / 0.25
     low, high = split(field, 2)
     fig = frequency_split_figure(low, high, 0.5 * high, cutoff=2, reference_high=high[None])
     assert len(image_axes(fig)) == 3

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from paper_repro.grid import grid_points
+from conftest import box_sdf, sphere_sdf
 from paper_repro.mesh import (
     MESH_FORMATS,
     EmptySurfaceError,
@@ -21,23 +21,13 @@ R = 40
 CENTRE = np.array([0.05, -0.1, 0.02])  # off-centre on every axis: catches axis-order mix-ups
 
 
-def sphere_sdf(radius=0.3, centre=CENTRE, res=R):
-    return (radius - np.linalg.norm(grid_points(res) - centre, axis=1)).reshape(res, res, res)
-
-
-def box_sdf(half=(0.3, 0.2, 0.25), centre=CENTRE, res=R):
-    q = np.abs(grid_points(res) - centre) - np.asarray(half)
-    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
-    return -outside.reshape(res, res, res)
-
-
 def outward_fraction(mesh, centre):
     return float(np.mean(np.einsum("ij,ij->i", mesh.face_normals, mesh.triangles_center - centre) > 0))
 
 
 @pytest.mark.parametrize("smooth", ["none", "taubin"])
 def test_sphere_round_trip(smooth):
-    mesh = field_to_mesh(sphere_sdf(), smooth=smooth)
+    mesh = field_to_mesh(sphere_sdf(R, 0.3, CENTRE), smooth=smooth)
     assert mesh.is_watertight
     assert mesh.volume > 0  # signed: outward winding
     assert mesh.volume == pytest.approx(4 / 3 * np.pi * 0.3**3, rel=0.02)
@@ -50,7 +40,7 @@ def test_sphere_round_trip(smooth):
 
 def test_box_round_trip():
     half = np.array([0.3, 0.2, 0.25])
-    mesh = field_to_mesh(box_sdf(half))
+    mesh = field_to_mesh(box_sdf(R, half, CENTRE))
     assert mesh.volume == pytest.approx(np.prod(2 * half), rel=0.02)
     assert outward_fraction(mesh, CENTRE) > 0.99
     np.testing.assert_allclose(mesh.bounds, [CENTRE - half, CENTRE + half], atol=0.5 / R)
@@ -58,16 +48,16 @@ def test_box_round_trip():
 
 def test_scaled_field_gives_the_same_surface():
     """The generators' tanh-scaled SDF clip(sdf / t, -1, 1) has the same zero level set."""
-    sdf = sphere_sdf()
+    sdf = sphere_sdf(R, 0.3, CENTRE)
     a = field_to_mesh(sdf, smooth="none")
     b = field_to_mesh(np.clip(sdf / 0.1, -1, 1).astype(np.float32), smooth="none")
     assert b.volume == pytest.approx(a.volume, rel=1e-3)
 
 
 def test_taubin_keeps_volume_laplacian_shrinks():
-    base = field_to_mesh(sphere_sdf(), smooth="none").volume
-    taubin = field_to_mesh(sphere_sdf(), smooth="taubin", smooth_steps=10).volume
-    laplace = field_to_mesh(sphere_sdf(), smooth="laplacian", smooth_steps=10).volume
+    base = field_to_mesh(sphere_sdf(R, 0.3, CENTRE), smooth="none").volume
+    taubin = field_to_mesh(sphere_sdf(R, 0.3, CENTRE), smooth="taubin", smooth_steps=10).volume
+    laplace = field_to_mesh(sphere_sdf(R, 0.3, CENTRE), smooth="laplacian", smooth_steps=10).volume
     assert abs(taubin / base - 1) < 0.01
     assert laplace < taubin
 
@@ -92,14 +82,14 @@ def test_field_without_surface_is_a_clear_error(value):
 
 def test_accepts_tensors_with_batch_and_channel_axes():
     torch = pytest.importorskip("torch")
-    field = torch.from_numpy(sphere_sdf().astype(np.float32))[None, None]
+    field = torch.from_numpy(sphere_sdf(R, 0.3, CENTRE).astype(np.float32))[None, None]
     assert field_to_mesh(field).volume > 0
     with pytest.raises(ValueError, match="cubic"):
         field_to_mesh(np.zeros((4, 4, 5)))
 
 
 def test_largest_component():
-    two = np.maximum(sphere_sdf(0.2, centre=(-0.2, 0, 0)), sphere_sdf(0.1, centre=(0.3, 0, 0)))
+    two = np.maximum(sphere_sdf(R, 0.2, (-0.2, 0, 0)), sphere_sdf(R, 0.1, (0.3, 0, 0)))
     kept = field_to_mesh(two, components="largest")
     both = field_to_mesh(two)
     assert kept.volume == pytest.approx(4 / 3 * np.pi * 0.2**3, rel=0.03)
@@ -129,7 +119,7 @@ def test_voxel_block_is_closed_and_in_world_coordinates():
 
 @pytest.mark.parametrize("fmt", MESH_FORMATS)
 def test_export_round_trip(tmp_path, fmt):
-    mesh = field_to_mesh(sphere_sdf(res=16))
+    mesh = field_to_mesh(sphere_sdf(16, 0.3, CENTRE))
     path = export_mesh(mesh, tmp_path / f"sphere.{fmt}")
     back = trimesh.load(path, force="mesh")
     assert back.volume == pytest.approx(mesh.volume, rel=1e-3)
@@ -140,7 +130,7 @@ def test_export_round_trip(tmp_path, fmt):
 
 def test_decimation():
     pytest.importorskip("fast_simplification", reason="decimation needs the fast-simplification package")
-    mesh = field_to_mesh(sphere_sdf())
+    mesh = field_to_mesh(sphere_sdf(R, 0.3, CENTRE))
     small = decimate_mesh(mesh.copy(), 0.25)
     assert len(small.faces) < 0.35 * len(mesh.faces)
     assert small.volume == pytest.approx(mesh.volume, rel=0.03)
@@ -151,6 +141,6 @@ def test_decimation_without_its_package_says_what_to_install():
         import fast_simplification  # noqa: F401
     except ImportError:
         with pytest.raises(ImportError, match="pip install fast-simplification"):
-            field_to_mesh(sphere_sdf(res=16), decimate=0.5)
+            field_to_mesh(sphere_sdf(16, 0.3, CENTRE), decimate=0.5)
     else:
         pytest.skip("fast-simplification is installed; the missing-package message cannot be shown")

@@ -12,7 +12,7 @@ import pytest
 import torch
 import torch.nn as nn
 
-from paper_repro.config import GeneratorConfig, HFGConfig, load_profile
+from paper_repro.config import HFGConfig, load_profile
 from paper_repro.models import (
     MODELS,
     GemmConvTranspose3d,

@@ -19,7 +19,7 @@ import pytest
 from PIL import Image
 
 from paper_repro import pretrained
-from paper_repro.checkpoint import WEIGHTS_NAME
+from paper_repro.paths import WEIGHTS_NAME
 from paper_repro.figures import EXPECTED_FIGURES
 from paper_repro.notebooks import list_notebooks, run_notebooks
 from paper_repro.paths import NOTEBOOKS_DIR

@@ -12,11 +12,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from conftest import GL_REASON, needs_gl
 from paper_repro import render
-from paper_repro.render import VIEWS, Renderer, collage, gl_unavailable_reason, render_mesh, select_platform, strip
+from paper_repro.render import VIEWS, Renderer, collage, render_mesh, select_platform, strip
 
-GL_REASON = gl_unavailable_reason()
-needs_gl = pytest.mark.skipif(GL_REASON is not None, reason=f"no offscreen GL: {GL_REASON}")
 
 H, W = 128, 160  # not square: catches width/height mix-ups
 

@@ -9,7 +9,8 @@ import pytest
 import torch
 from torch import nn
 
-from paper_repro.checkpoint import FORMAT_VERSION, WEIGHTS_FORMAT, WEIGHTS_NAME, save_checkpoint
+from paper_repro.checkpoint import FORMAT_VERSION, WEIGHTS_FORMAT, save_checkpoint
+from paper_repro.paths import WEIGHTS_NAME
 from paper_repro.cli import main as cli_main
 from paper_repro.config import load_profile, profile_to_dict
 from paper_repro.grid import grid_points

@@ -21,10 +21,11 @@ import torch
 import yaml
 from torch import nn
 
+from conftest import random_spheres
 from paper_repro import training
-from paper_repro.checkpoint import CHECKPOINT_NAME, load_checkpoint, state_fingerprint
+from paper_repro.checkpoint import load_checkpoint, state_fingerprint
+from paper_repro.paths import CHECKPOINT_NAME
 from paper_repro.config import ConfigError, load_profile, profile_to_dict
-from paper_repro.grid import grid_points
 from paper_repro.models import build_models
 from paper_repro.paths import REPO_ROOT
 from paper_repro.training import (
@@ -41,18 +42,9 @@ from paper_repro.training import (
 SMOKE = load_profile("smoke")
 
 
-def sphere_fields(n: int, resolution: int, seed: int = 0) -> np.ndarray:
-    """(n, R, R, R) float32 SDFs of spheres of random radius and centre, positive inside."""
-    rng = np.random.default_rng(seed)
-    p = grid_points(resolution).reshape(resolution, resolution, resolution, 3)
-    radii = rng.uniform(0.15, 0.35, n)
-    centres = rng.uniform(-0.1, 0.1, (n, 3))
-    return np.stack([r - np.linalg.norm(p - c, axis=-1) for r, c in zip(radii, centres)]).astype(np.float32)
-
-
 @pytest.fixture(scope="module")
 def fields() -> np.ndarray:
-    return sphere_fields(10, SMOKE.data.resolution)
+    return random_spheres(10, SMOKE.data.resolution)
 
 
 def run(kind, out, fields, **kw):

@@ -60,6 +60,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .. import geometry, grid, paths
+from ..provenance import git_revision
 from ..config import CATEGORIES, DataConfig, Profile, load_profile
 from ..io import atomic_path, atomic_save_npy, atomic_write_json
 from . import procedural, shapenet
@@ -302,7 +303,7 @@ class _ClassPlan:
 def _plan_class(source, category, resolution, count, out_dir, seed, padding, split, shapenet_root, code) -> _ClassPlan:
     class_dir = Path(out_dir) / category
     key = {"source": source, "category": category, "resolution": int(resolution), "padding": float(padding), "code": code}
-    provenance = {"git_revision": paths.git_revision(), "code_version": code}
+    provenance = {"git_revision": git_revision(), "code_version": code}
     if source == "procedural":
         if count is None or int(count) < 1:
             raise ValueError(f"procedural build needs count >= 1, got {count}")
@@ -351,13 +352,13 @@ def _done_record(task: _Task) -> dict | None:
 def _is_complete(class_dir: Path, build: dict, code: str, truncation: float) -> bool:
     """Whether ``class_dir`` holds a merged dataset of ``build``, code ``code`` and ``truncation``."""
     class_dir = Path(class_dir)
-    manifest = _read_json(class_dir / "manifest.json")
+    manifest = _read_json(class_dir / paths.MANIFEST_NAME)
     return bool(
         manifest
         and manifest.get("build") == build
         and manifest.get("provenance", {}).get("code_version") == code
         and manifest.get("scaling", {}).get("truncation") == float(truncation)
-        and (class_dir / "sdf.npy").is_file()
+        and (class_dir / paths.SDF_NAME).is_file()
     )
 
 
@@ -375,7 +376,7 @@ def _merge(plan: _ClassPlan, records: list[dict], truncation: float) -> dict:
         bounds[name] = [start, start + n]
         start += n
     digest = hashlib.sha256()
-    out = plan.class_dir / "sdf.npy"
+    out = plan.class_dir / paths.SDF_NAME
     with atomic_path(out) as tmp:
         # Streamed row by row through a memory map: a 64^3 class of thousands of shapes
         # never has to fit in memory.
@@ -406,7 +407,7 @@ def _merge(plan: _ClassPlan, records: list[dict], truncation: float) -> dict:
         "category": plan.category,
         "build": plan.build,
         "array": {
-            "file": "sdf.npy",
+            "file": paths.SDF_NAME,
             "shape": [len(ordered), r, r, r],
             "dtype": "float32",
             "values": "raw signed distance in unit-cube units, positive inside",
@@ -422,7 +423,7 @@ def _merge(plan: _ClassPlan, records: list[dict], truncation: float) -> dict:
     }
     manifest["manifest_hash"] = _canonical_hash(manifest)
     manifest["provenance"] = plan.provenance
-    atomic_write_json(plan.class_dir / "manifest.json", manifest)
+    atomic_write_json(plan.class_dir / paths.MANIFEST_NAME, manifest)
     return manifest
 
 
@@ -546,7 +547,7 @@ def build_dataset(
         mine = [t for t in plan.tasks if t.index % shard_n == shard_i]
         complete = _is_complete(plan.class_dir, plan.build, code, truncation)
         if complete:
-            done = {s["index"]: s for s in _read_json(plan.class_dir / "manifest.json")["shapes"]}
+            done = {s["index"]: s for s in _read_json(plan.class_dir / paths.MANIFEST_NAME)["shapes"]}
         else:
             done = {t.index: rec for t in mine if (rec := _done_record(t)) is not None}
         state[plan.category] = {"mine": mine, "done": done, "complete": complete, "built": []}
@@ -606,7 +607,7 @@ def load_manifest(dataset_dir: str | Path, category: str) -> dict:
     FileNotFoundError when the class has not been merged yet; ValueError when the manifest
     does not match its hash.
     """
-    path = Path(dataset_dir) / category / "manifest.json"
+    path = Path(dataset_dir) / category / paths.MANIFEST_NAME
     if not path.is_file():
         raise FileNotFoundError(f"no built dataset for class {category!r}: {path} is missing "
                                 "(run `paper-repro data` or ensure_dataset)")

@@ -1,0 +1,62 @@
+"""``paper-repro`` command line: thin wrappers over importable library functions.
+
+Every argparse parser lives in this package, one module per command (``cli/<command>.py``
+with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``); library modules hold no
+argparse. Each command module imports the library only inside ``run``, so
+``paper-repro --help`` stays fast.
+
+User errors (:class:`paper_repro.errors.ReproError`: bad arguments, bad files) print one
+line ``paper-repro <command>: error: ...`` and exit with status 2; a fault of the
+environment (``OSError``: disk full, permission) prints one line and exits with status 1.
+``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import ReproError
+from . import data, evaluate, sample, sdf, train
+
+__all__ = ["COMMANDS", "main"]
+
+#: command name -> its module. An explicit registry, in pipeline order.
+COMMANDS = {"sdf": sdf, "data": data, "train": train, "sample": sample, "evaluate": evaluate}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The whole ``paper-repro`` parser, one sub-parser per command."""
+    parser = argparse.ArgumentParser(prog="paper-repro", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module in COMMANDS.items():
+        cmd = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        cmd.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                         help="show the traceback of an error")
+        module.add_arguments(cmd)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``paper-repro``; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(COMMANDS[args.command].run(args) or 0)
+    except KeyboardInterrupt:
+        print(f"paper-repro {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (ReproError, OSError) as exc:
+        if args.debug:
+            raise
+        kind = "error" if isinstance(exc, ReproError) else "environment error"
+        print(f"paper-repro {args.command}: {kind}: {exc}", file=sys.stderr)
+        return 2 if isinstance(exc, ReproError) else 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
