@@ -38,7 +38,7 @@ train: $(STAMP)
 	cd $(ROOT) && bash checkpoints/train_all.sh $(PROFILE)
 
 bench: $(STAMP)
-	cd $(ROOT) && for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+	cd $(ROOT) && for b in bench/[!_]*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean-build:
 	rm -rf $(ROOT)build

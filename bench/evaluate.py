@@ -6,9 +6,9 @@
 The dataset and the models are made ready first, untimed (the shipped checkpoints for the
 ``cpu`` profile; a ``cpu`` run refuses to start without them rather than train for hours;
 ``smoke`` trains its tiny models into ``$PAPER_REPRO_BUILD``). Then one call of
-:func:`paper_repro.evaluate.evaluate` is timed, with its outputs in a scratch folder so that
+:func:`paper_repro.evaluation.evaluate` is timed, with its outputs in a scratch folder so that
 ``results/`` is left alone. Reported: wall time, its split by step (sampling, meshing,
-surface points, Chamfer matrices, bootstrap, spectra), and the process's peak resident set
+surface points, Chamfer matrices, bootstrap, spectra, novelty), and the process's peak resident set
 size (``ru_maxrss``) before and after the evaluation. ``--tracemalloc`` also traces Python
 and numpy allocations (their peak; torch's are not traced), which slows the run, so its
 wall time is not comparable.
@@ -17,8 +17,6 @@ wall time is not comparable.
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import resource
 import sys
 import tempfile
@@ -28,12 +26,13 @@ from pathlib import Path
 
 import torch
 
-from paper_repro.paths import WEIGHTS_NAME
 from paper_repro.config import load_profile
-from paper_repro.data.build import ensure_dataset, load_split
-from paper_repro.evaluate import evaluate
-from paper_repro.paths import checkpoint_dir
+from paper_repro.data import ensure_dataset, load_split
+from paper_repro.evaluation import evaluate
+from paper_repro.paths import WEIGHTS_NAME, checkpoint_dir
 from paper_repro.pretrained import ensure_trained
+
+from _common import machine, write_json  # bench/_common.py
 
 
 def max_rss_mib() -> float:
@@ -80,7 +79,7 @@ def main(argv=None) -> int:
         "wall_s": wall, "timings_s": entry["timings"],
         "max_rss_before_mib": rss_before, "max_rss_after_mib": max_rss_mib(),
         "tracemalloc_peak_mib": results["memory"].get("tracemalloc_peak_mib"),
-        "torch_threads": torch.get_num_threads(), "machine": platform.processor() or platform.machine(),
+        "torch_threads": torch.get_num_threads(), "machine": machine(),
     }
     print(f"## evaluate: {args.profile} / {args.category}: {n_test} test shapes, {entry['n']} samples per row, "
           f"{len(entry['rows'])} rows, {args.points} points, {args.boot} bootstrap replicates\n")
@@ -91,8 +90,7 @@ def main(argv=None) -> int:
     print(f"peak RSS: {rss_before:.0f} MiB before, {report['max_rss_after_mib']:.0f} MiB after the evaluation"
           + (f"; tracemalloc peak {report['tracemalloc_peak_mib']:.0f} MiB" if args.tracemalloc else "")
           + f"; {report['torch_threads']} torch threads")
-    if args.json:
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    write_json(args.json, report)
     return 0
 
 

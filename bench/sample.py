@@ -15,21 +15,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from paper_repro.config import load_profile
-from paper_repro.data.procedural import CATEGORIES, make_shape
+from paper_repro.config import CATEGORIES, load_profile
+from paper_repro.data.procedural import make_shape
 from paper_repro.geometry import mesh_to_sdf, normalize_mesh, scale_sdf
 from paper_repro.mesh import field_to_mesh
 from paper_repro.models import build_models
 from paper_repro.render import Renderer
 from paper_repro.sampling import Sampler
+
+from _common import machine, write_json  # bench/_common.py
 
 
 def bench_profile(name: str):
@@ -95,7 +95,7 @@ def main(argv=None) -> int:
     with Renderer(size=(args.size, args.size)) as renderer:
         for name in args.profiles.split(","):
             rows.append(run(name.strip(), args.n, args.batch_size, args.size, renderer))
-    print(f"\n{platform.processor() or platform.machine()}, torch {torch.__version__}, "
+    print(f"\n{machine()}, torch {torch.__version__}, "
           f"{torch.get_num_threads()} threads, batch {args.batch_size}, {args.size}^2 PNG; seconds per shape\n")
     print("| profile | R | z->field | field->mesh (gen / shape) | mesh->PNG (gen / shape) | chain (gen / shape) | faces (gen / shape) |")
     print("|---|---|---|---|---|---|---|")
@@ -105,9 +105,7 @@ def main(argv=None) -> int:
               f"| {r['mesh_to_png_generated']:.3f} / {r['mesh_to_png_shape']:.3f} "
               f"| {r['chain_generated']:.3f} / {r['chain_shape']:.3f} "
               f"| {r['faces_generated']} / {r['faces_shape']} |")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    write_json(args.json, rows)
     return 0
 
 

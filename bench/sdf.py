@@ -1,28 +1,47 @@
-"""Benchmark: ``paper_repro.geometry.mesh_to_sdf`` against ``igl.signed_distance``.
+"""Benchmark: ``paper_repro.geometry.mesh_to_sdf`` (exact and banded) against ``igl.signed_distance``.
 
     python bench/sdf.py [--resolutions 64 128] [--repeat 3] [--meshes spot.obj counter.stl]
+                        [--large 2 3] [--memory] [--profile] [--no-winding]
 
-On the test meshes of ``assets/meshes`` (each normalized by ``normalize_mesh``),
-at every resolution, this times
+On the test meshes of ``assets/meshes`` and on spot.obj subdivided ``--large`` times (each
+subdivision quadruples the faces: 2 -> 94k, 3 -> 375k faces), each normalized by
+``normalize_mesh``, at every resolution, this times, interleaved in one run:
 
 - ``igl``: ``igl.signed_distance(P, V, F, SIGNED_DISTANCE_TYPE_WINDING_NUMBER)``, sign flipped
   to our positive-inside convention;
-- ``ours``: ``mesh_to_sdf(V, F, R)`` (Eq. 1: hidden faces clipped);
+- ``aabb``: libigl's bare AABB query of every grid point (tree build + query, no sign): the
+  floor of any method that queries every voxel;
+- ``ours``: ``mesh_to_sdf(V, F, R)`` (Eq. 1: hidden faces clipped), exact everywhere;
 - ``ours-all``: ``mesh_to_sdf(V, F, R, clip_hidden=False)``, distance to every face, which is
   what the reference and ``igl`` measure;
+- ``band .25`` / ``band 3v``: ``mesh_to_sdf(V, F, R, band=b)`` with ``b = 0.25`` (the largest
+  truncation of the profiles, unit-cube units) and ``b = 3/32`` (3 voxels at 32^3).
 
-and compares each with the reference: the exact unsigned distance to every face (libigl's
-AABB tree) signed by the exact winding number (``w > 1/2`` inside). Columns: best wall time of
-``--repeat`` interleaved runs, speed-up over ``igl``, max |error|, and sign agreement with the
-exact winding number (points exactly on the surface excluded). ``ours`` measures Eq. 1, the
-distance to the solid's boundary, which is never nearer than the distance to all faces: where a
-hidden face is nearest it moves away from zero. The last column counts those points and their
-largest move ("moved in" would be an error); ``max err`` of ``ours`` is over the other points.
+Columns: best wall time of ``--repeat`` interleaved runs, speed-up over ``igl``, max |error|,
+sign agreement with the exact winding number (points exactly on the surface excluded). The
+reference of ``igl``/``ours-all`` is the exact unsigned distance to every face (libigl's AABB
+tree) signed by the exact winding number (``w > 1/2`` inside). ``ours`` measures Eq. 1, the
+distance to the solid's boundary, never nearer than the distance to all faces: where a hidden
+face is nearest it moves away from zero; the last column counts those points and their
+largest move ("moved in" would be an error), and ``max err`` of ``ours`` is over the other
+points. The banded rows are compared with ``ours``: ``max err`` inside the band (where
+``|ours| < b``), and in the last column whether every other value is exactly ``+-b``.
+
+``--memory``: peak RSS (``ru_maxrss``) of one fresh process per (method, resolution) on the
+largest ``--large`` mesh. ``--profile``: cProfile's top entries of ``ours`` and ``band 3v`` on
+the largest mesh at the first resolution. Timings on a loaded machine are upper bounds; the
+ratios come from one interleaved run.
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
+import io
+import json
+import pstats
+import resource
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -37,14 +56,23 @@ from paper_repro.grid import grid_points  # noqa: E402
 from paper_repro.paths import MESHES_DIR  # noqa: E402
 
 MESHES = ("chair_6boxes.obj", "fuze.obj", "spot.obj", "spot_holes.obj", "counter.stl")
+BANDS = {"band .25": 0.25, "band 3v": 3 / 32}
+
+
+def mesh(spec: str) -> tuple[str, np.ndarray, np.ndarray]:
+    """``(label, V, F)`` normalized: a file of assets/meshes, or ``spot*K`` (spot subdivided K times)."""
+    name, _, times = spec.partition("*")
+    v, f = load_mesh(MESHES_DIR / name)
+    v, _ = normalize_mesh(v)
+    for _ in range(int(times or 0)):
+        v, f = igl.upsample(v, f)
+    return (f"{name} x4^{times}" if times else name), np.ascontiguousarray(v), np.ascontiguousarray(f)
 
 
 def cases(args):
-    """Yield ``(name, vertices, faces, R, grid points)`` for every mesh and resolution asked,
-    each mesh normalised into the unit cube as the dataset builder does."""
-    for name in args.meshes:
-        v, f = load_mesh(MESHES_DIR / name)
-        v, _ = normalize_mesh(v)
+    """Yield ``(name, vertices, faces, R, grid points)`` for every mesh and resolution asked."""
+    for spec in [*args.meshes, *(f"spot.obj*{k}" for k in args.large)]:
+        name, v, f = mesh(spec)
         for r in args.resolutions:
             yield name, v, f, r, grid_points(r)
 
@@ -59,17 +87,58 @@ def best_time(fn, repeat: int):
     return out, best
 
 
+def methods(v, f, r, p) -> dict:
+    """name -> callable returning the (R^3,) field (positive inside) or distances (``aabb``)."""
+
+    def run_igl():
+        return -igl.signed_distance(p, v, f, igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)[0]
+
+    def run_aabb():
+        tree = igl.AABB()
+        tree.init(v, f)
+        return np.sqrt(tree.squared_distance(v, f, p)[0])
+
+    runs = {"igl": run_igl, "aabb": run_aabb,
+            "ours": lambda: mesh_to_sdf(v, f, r).ravel(),
+            "ours-all": lambda: mesh_to_sdf(v, f, r, clip_hidden=False).ravel()}
+    for k, b in BANDS.items():
+        runs[k] = lambda b=b: mesh_to_sdf(v, f, r, band=b).ravel()
+    return runs
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--resolutions", type=int, nargs="+", default=[64, 128])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--meshes", nargs="+", default=list(MESHES))
+    ap.add_argument("--meshes", nargs="*", default=list(MESHES))
+    ap.add_argument("--large", type=int, nargs="*", default=[2, 3],
+                    help="also spot.obj subdivided this many times (2: 94k faces, 3: 375k faces)")
+    ap.add_argument("--memory", action="store_true", help="peak RSS per method on the largest --large mesh")
+    ap.add_argument("--memory-methods", nargs="+", default=["igl", "ours", *BANDS], metavar="METHOD",
+                    help="methods of the --memory table (default: igl, ours and the bands)")
+    ap.add_argument("--profile", action="store_true", help="cProfile of ours / band 3v on the largest mesh")
+    ap.add_argument("--no-table", dest="table", action="store_false", help="skip the first table (timings, errors)")
     ap.add_argument("--no-winding", dest="winding", action="store_false",
-                    help="skip the second table (exact vs fast winding number, sign modes)")
+                    help="skip the last table (exact vs fast winding number, sign modes)")
+    ap.add_argument("--rss-child", nargs=3, metavar=("MESH", "R", "METHOD"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.rss_child:
+        return rss_child(*args.rss_child)
 
-    header = (f"{'mesh':<16}{'faces':>7}{'R':>5} | {'method':<9}{'time s':>8}{'speed-up':>9}"
-              f"{'max err':>10}{'sign ok':>9} | points moved by clipping hidden faces")
+    if args.table:
+        timing_table(args)
+    if args.profile and args.large:
+        profile_table(f"spot.obj*{max(args.large)}", args.resolutions[0])
+    if args.memory and args.large:
+        memory_table(f"spot.obj*{max(args.large)}", args.resolutions, args.memory_methods)
+    if args.winding:
+        winding_table(args)
+
+
+def timing_table(args) -> None:
+    """Times, errors and sign agreement of every method of :func:`methods`, interleaved."""
+    header = (f"{'mesh':<18}{'faces':>7}{'R':>5} | {'method':<9}{'time s':>8}{'speed-up':>9}"
+              f"{'max err':>10}{'sign ok':>9} | notes")
     print(header)
     print("-" * len(header))
     for name, v, f, r, p in cases(args):
@@ -78,35 +147,100 @@ def main(argv: list[str] | None = None) -> None:
         ref = np.where(w > 0.5, 1.0, -1.0) * np.sqrt(d2)
         inside = w > 0.5
         off_surface = d2 > 1e-20
-
-        def run_igl():
-            return -igl.signed_distance(p, v, f, igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)[0]
-
-        runs = {"igl": run_igl,
-                "ours": lambda: mesh_to_sdf(v, f, r).ravel(),
-                "ours-all": lambda: mesh_to_sdf(v, f, r, clip_hidden=False).ravel()}
+        runs = methods(v, f, r, p)
         times = {k: np.inf for k in runs}
         fields = {}
         for _ in range(args.repeat):  # interleaved, so load changes hit every method alike
             for k, fn in runs.items():
                 fields[k], t = best_time(fn, 1)
                 times[k] = min(times[k], t)
+        ours = fields["ours"].astype(np.float64)
         for k in runs:
             field = fields[k].astype(np.float64)
-            err = np.abs(field - ref)
-            sign_ok = np.mean(((field > 0) == inside)[off_surface])
-            note = ""
-            if k == "ours":  # Eq. 1 can only move values away from zero (less surface)
+            note, sign_ok = "", np.mean(((field > 0) == inside)[off_surface])
+            if k == "aabb":
+                err, sign_ok = np.abs(field - np.abs(ref)), np.nan
+                note = "unsigned: the per-voxel floor"
+            elif k == "ours":  # Eq. 1 can only move values away from zero (less surface)
+                err = np.abs(field - ref)
                 grown = np.abs(field) - np.abs(ref) > 2e-7
                 shrunk = int((np.abs(field) - np.abs(ref) < -2e-7).sum())
-                note = f"{int(grown.sum())} moved out, up to {err[grown].max():.1e}" if grown.any() else "none"
+                note = f"{int(grown.sum())} moved out by clipping, up to {err[grown].max():.1e}" if grown.any() else ""
                 note += f"; {shrunk} moved in" if shrunk else ""
                 err = err[~grown]
-            print(f"{name:<16}{len(f):>7}{r:>5} | {k:<9}{times[k]:>8.2f}{times['igl'] / times[k]:>8.2f}x"
-                  f"{(err.max() if len(err) else 0.0):>10.1e}{100 * sign_ok:>8.3f}% | {note}")
+            elif k in BANDS:
+                b = BANDS[k]
+                band = np.abs(ours) < b
+                err = np.abs(field - ours)[band]
+                clamped = bool(np.all(np.abs(field[~band]) == np.float32(b)))
+                note = f"{100 * band.mean():.0f}% in band, vs ours; beyond clamped to +-b: {clamped}"
+            else:
+                err = np.abs(field - ref)
+            sign = "" if np.isnan(sign_ok) else f"{100 * sign_ok:.3f}%"
+            print(f"{name:<18}{len(f):>7}{r:>5} | {k:<9}{times[k]:>8.2f}{times['igl'] / times[k]:>8.2f}x"
+                  f"{(err.max() if len(err) else 0.0):>10.1e}{sign:>9} | {note}")
         sys.stdout.flush()
-    if args.winding:
-        winding_table(args)
+
+
+#: libigl functions that cProfile cannot see (nanobind callables): profiled through wrappers.
+_IGL_CALLS = ("signed_distance", "winding_number", "point_mesh_squared_distance", "remove_duplicate_vertices",
+              "facet_components")
+
+
+def _visible(fn):
+    def wrapper(*a, **k):
+        return fn(*a, **k)
+
+    name = f"igl_{fn.__name__}"  # cProfile names an entry by its code object
+    wrapper.__code__ = wrapper.__code__.replace(co_name=name, co_qualname=name)
+    return wrapper
+
+
+def profile_table(spec: str, r: int, top: int = 14) -> None:
+    """cProfile's top entries (by own time) of ``ours`` and ``band 3v``; libigl's entry points
+    are wrapped so that their time is their own (``igl.*``), not their caller's."""
+    name, v, f = mesh(spec)
+    saved = {n: getattr(igl, n) for n in _IGL_CALLS}
+    for label, kwargs in (("ours", {}), ("band 3v", {"band": BANDS["band 3v"]})):
+        prof = cProfile.Profile()
+        try:
+            for n in _IGL_CALLS:
+                setattr(igl, n, _visible(saved[n]))
+            prof.enable()
+            mesh_to_sdf(v, f, r, **kwargs)
+            prof.disable()
+        finally:
+            for n, fn in saved.items():
+                setattr(igl, n, fn)
+        out = io.StringIO()
+        pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)
+        print(f"\nprofile: {label}, {name} ({len(f)} faces), {r}^3 (libigl's AABB and fast winding trees are "
+              "inside _Soup.squared_distance and _winding_fast)")
+        print("\n".join(line for line in out.getvalue().splitlines() if line.strip()))
+
+
+def rss_child(spec: str, r: str, method: str) -> None:
+    """In a fresh process: run one method once, print JSON with the seconds and peak RSS."""
+    _, v, f = mesh(spec)
+    p = grid_points(int(r))
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t = time.perf_counter()
+    methods(v, f, int(r), p)[method]()
+    print(json.dumps({"seconds": time.perf_counter() - t, "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                      "before_mib": base / 1024}))
+
+
+def memory_table(spec: str, resolutions, which) -> None:
+    """Peak RSS of one process per (method, resolution): what one dataset worker needs."""
+    print(f"\npeak RSS, one process per run, {spec} (mesh loaded and subdivided before the run)")
+    print(f"{'R':>5} | {'method':<9}{'time s':>8}{'peak MiB':>10}{'at start':>10}")
+    for r in resolutions:
+        for method in which:
+            out = subprocess.run([sys.executable, __file__, "--rss-child", spec, str(r), method],
+                                 capture_output=True, text=True, check=True).stdout
+            res = json.loads(out.strip().splitlines()[-1])
+            print(f"{r:>5} | {method:<9}{res['seconds']:>8.2f}{res['rss_mib']:>10.0f}{res['before_mib']:>10.0f}")
+            sys.stdout.flush()
 
 
 def winding_table(args) -> None:
@@ -117,11 +251,11 @@ def winding_table(args) -> None:
     time of ``mesh_to_sdf`` with each ``sign`` mode and its sign agreement with the exact ``w``.
     """
     print()
-    header = (f"{'mesh':<16}{'R':>5} | {'exact w s':>9}{'fwn raw s':>10}{'fwn max dev':>12}{'fwn wrong':>10} | "
+    header = (f"{'mesh':<18}{'R':>5} | {'exact w s':>9}{'fwn raw s':>10}{'fwn max dev':>12}{'fwn wrong':>10} | "
               f"{'sdf exact s':>11}{'fast s':>8}{'auto s':>8}{'signs ok (exact/fast/auto)':>30}")
     print(header)
     print("-" * len(header))
-    for name, v, f, r, p in cases(args):
+    for name, v, f, r, p in cases(argparse.Namespace(meshes=args.meshes, large=[], resolutions=args.resolutions)):
         w, t_exact = best_time(lambda: igl.winding_number(v, f, p), 1)
 
         def fwn():
@@ -137,7 +271,7 @@ def winding_table(args) -> None:
             sdf, t = best_time(lambda: mesh_to_sdf(v, f, r, sign=mode).ravel(), 1)
             times.append(t)
             ok.append(100 * np.mean(((sdf > 0) == (w > 0.5))[on]))
-        print(f"{name:<16}{r:>5} | {t_exact:>9.2f}{t_fast:>10.2f}{np.abs(wf - w).max():>12.1e}{wrong:>10} | "
+        print(f"{name:<18}{r:>5} | {t_exact:>9.2f}{t_fast:>10.2f}{np.abs(wf - w).max():>12.1e}{wrong:>10} | "
               f"{times[0]:>11.2f}{times[1]:>8.2f}{times[2]:>8.2f}{'/'.join(f'{x:.3f}' for x in ok):>30}")
         sys.stdout.flush()
 

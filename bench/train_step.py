@@ -42,12 +42,12 @@ plain ``nn.ConvTranspose3d``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import dataclasses
-import json
-import platform
 import time
 from pathlib import Path
+from typing import Iterator
 
 import torch
 import torch.nn.functional as F
@@ -56,6 +56,8 @@ from torch import nn
 from paper_repro.config import Profile, load_profile
 from paper_repro.models import build_models
 from paper_repro.training import KINDS, TrainData, Trainer
+
+from _common import machine, write_json  # bench/_common.py
 
 _FLOP_LAYERS = (nn.Conv3d, nn.ConvTranspose3d, nn.Linear)
 
@@ -74,6 +76,16 @@ def layer_flops(module: nn.Module, inp: torch.Tensor, out: torch.Tensor) -> int:
     return per_voxel * out.shape[0] * out[0, 0].numel()
 
 
+@contextlib.contextmanager
+def _hooked(handles: list) -> Iterator[None]:
+    """Run the block with the hooks ``handles`` registered, and remove them on leaving it."""
+    try:
+        yield
+    finally:
+        for h in handles:
+            h.remove()
+
+
 def forward_flops(module: nn.Module, *inputs: torch.Tensor) -> int:
     """FLOPs of ``module(*inputs)``, summed over its conv / linear layers (no grad, eval-free)."""
     total = 0
@@ -82,13 +94,9 @@ def forward_flops(module: nn.Module, *inputs: torch.Tensor) -> int:
         nonlocal total
         total += layer_flops(m, args[0], out)
 
-    handles = [m.register_forward_hook(hook) for m in module.modules() if isinstance(m, _FLOP_LAYERS)]
-    try:
+    with _hooked([m.register_forward_hook(hook) for m in module.modules() if isinstance(m, _FLOP_LAYERS)]):
         with torch.no_grad():
             module(*inputs)
-    finally:
-        for h in handles:
-            h.remove()
     return total
 
 
@@ -227,15 +235,11 @@ def layer_times(module: nn.Module, *inputs: torch.Tensor, repeats: int = 2) -> l
 
     handles = [h for name, m in layers.items()
                for h in (m.register_forward_pre_hook(pre(name)), m.register_forward_hook(post(name)))]
-    try:
-        with torch.no_grad():
-            module(*inputs)  # warm-up
-            best.clear()
-            for _ in range(repeats):
-                module(*inputs)
-    finally:
-        for h in handles:
-            h.remove()
+    with _hooked(handles), torch.no_grad():
+        module(*inputs)  # warm-up
+        best.clear()
+        for _ in range(repeats):
+            module(*inputs)
     return [{"layer": f"{name} ({type(m).__name__})", "out": shapes[name], "ms": 1e3 * best[name],
              "gflops": flops[name] / best[name] / 1e9} for name, m in layers.items()]
 
@@ -271,7 +275,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     t_start = time.perf_counter()
     peak = matmul_peak()
-    print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, {args.threads} threads; "
+    print(f"torch {torch.__version__}, {machine()}, {args.threads} threads; "
           f"float32 matmul 2048^2: {peak:.1f} GFLOP/s\n")
     print("| profile | model | batch | GFLOP/step | D | ours s | ref s | ref/ours | ref/ours CPU time "
           "| ours GFLOP/s | % peak |")
@@ -306,8 +310,7 @@ def main() -> None:
     print(f"\nfloat32 matmul 2048^2 at the end: {peak_end:.1f} GFLOP/s (start {peak:.1f}); "
           f"% peak above is of the start's")
     print(f"total {time.perf_counter() - t_start:.0f} s")
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=2, default=str))
+    write_json(args.json, results)
 
 
 if __name__ == "__main__":

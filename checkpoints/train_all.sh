@@ -2,7 +2,8 @@
 # Retrain the shipped checkpoints from scratch: `make train` (PROFILE=cpu by default).
 #   checkpoints/train_all.sh [PROFILE]
 # Full run folders (checkpoint.pt with optimizer and RNG states, log.csv, config.yaml) go to
-# $PAPER_REPRO_RUNS (default build/runs/<profile>); every step resumes where it stopped.
+# $PAPER_REPRO_RUNS (default build/runs/<profile>); every step resumes where it stopped
+# (--resume when its run folder holds a checkpoint; a new run otherwise).
 # What is shipped, per model, in checkpoints/<profile>/<class>/<kind>/: generator.pt
 # (float16 inference weights + resolved profile + dataset manifest hash + git revision),
 # config.yaml, log.csv and command.txt (the exact command that trained it).
@@ -27,11 +28,13 @@ for item in $order; do
   steps_arg=()
   [ -n "$steps" ] && steps_arg=(--steps "$steps")
   run="$runs/$category/$kind"
-  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" --resume --no-progress "${steps_arg[@]}" "${dataset[@]}")
+  resume=()
+  [ -f "$run/checkpoint.pt" ] && resume=(--resume)
+  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" "${resume[@]}" --no-progress "${steps_arg[@]}" "${dataset[@]}")
   echo "== $(date +%T) ${cmd[*]}"
   "${cmd[@]}"
   ship="checkpoints/$profile/$category/$kind"
   mkdir -p "$ship"
   cp "$run/generator.pt" "$run/config.yaml" "$run/log.csv" "$ship/"
-  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR --resume${steps:+ --steps $steps}" > "$ship/command.txt"
+  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR${steps:+ --steps $steps}" > "$ship/command.txt"
 done

@@ -15,6 +15,7 @@ Example
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -23,10 +24,12 @@ from typing import Any, Mapping
 
 import yaml
 
+from .errors import ReproError
 from .paths import CONFIGS_DIR
 
 __all__ = [
     "CATEGORIES",
+    "check_category",
     "DataConfig",
     "SpectralConfig",
     "GeneratorConfig",
@@ -40,12 +43,31 @@ __all__ = [
     "profile_to_dict",
 ]
 
-#: The paper's three ShapeNet classes, also the procedural generator's classes.
+#: The paper's three ShapeNet classes, also the procedural generator's classes: the defaults
+#: wherever classes are named. Any other name (:func:`check_category`) works for a dataset you
+#: build from your own meshes (``paper-repro data --source meshes``).
 CATEGORIES = ("chair", "table", "car")
 
+_CLASS_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
-class ConfigError(ValueError):
+
+class ConfigError(ReproError, ValueError):
     """A profile names an unknown key, has a value of the wrong type, or is inconsistent."""
+
+
+def check_category(name: str) -> str:
+    """``name`` if it can name a shape class (it names folders: letters, digits, ``_``, ``-``,
+    ``.``, starting with a letter or digit, at most 64 characters).
+
+    Raises
+    ------
+    ConfigError
+        naming the bad class name.
+    """
+    if not isinstance(name, str) or not _CLASS_NAME.fullmatch(name):
+        raise ConfigError(f"bad class name {name!r}: use letters, digits, '_', '-' or '.' "
+                          "(starting with a letter or digit, at most 64 characters)")
+    return name
 
 
 @dataclass(frozen=True)

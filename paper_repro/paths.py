@@ -12,11 +12,13 @@ overrides let a user keep large data and outputs elsewhere:
 - ``PAPER_REPRO_RESULTS``: where evaluation tables go (default ``<repo>/results``; smoke
   evaluations default to ``<build>/results``).
 - ``PAPER_REPRO_GL``: offscreen GL backend, ``osmesa`` (default) or ``egl``.
+- ``PAPER_REPRO_RUNS``: only read by ``checkpoints/train_all.sh``: where it trains the shipped
+  models (default ``<build>/runs/<profile>``).
 
 Layout of the things this project writes (each name below is the only spelling in the code):
 
 - dataset ``<data>/<source>/r<R>/<class>/``: :data:`SDF_NAME`, :data:`MANIFEST_NAME`,
-  ``shards/`` (:data:`SHARDS_DIRNAME`), the builder's lock :data:`LOCK_NAME`;
+  ``shapes/`` (:data:`SHAPES_DIRNAME`), the builder's lock :data:`LOCK_NAME`;
 - training run or shipped model ``<run>/``: :data:`CHECKPOINT_NAME` (resumable state),
   :data:`WEIGHTS_NAME` (generator only, what is shipped), :data:`LOG_NAME`,
   :data:`CONFIG_NAME`, :data:`COMMAND_NAME`, :data:`LOCK_NAME`;
@@ -46,13 +48,14 @@ __all__ = [
     "GL_ENV",
     "SDF_NAME",
     "MANIFEST_NAME",
-    "SHARDS_DIRNAME",
+    "SHAPES_DIRNAME",
     "LOCK_NAME",
     "CHECKPOINT_NAME",
     "WEIGHTS_NAME",
     "LOG_NAME",
     "CONFIG_NAME",
     "COMMAND_NAME",
+    "TENSORBOARD_DIRNAME",
     "LATENTS_NAME",
     "SAMPLES_MANIFEST_NAME",
     "EVALUATION_JSON",
@@ -64,6 +67,7 @@ __all__ = [
     "results_root",
     "results_path",
     "run_dir",
+    "samples_dir",
     "dataset_dir",
     "shapenet_root",
     "checkpoint_dir",
@@ -94,13 +98,14 @@ GL_ENV = "PAPER_REPRO_GL"
 # ----------------------------------------------------------------------------- file names
 SDF_NAME = "sdf.npy"  # (N, R, R, R) float32 stack of one class
 MANIFEST_NAME = "manifest.json"  # what a dataset class holds, with provenance and hashes
-SHARDS_DIRNAME = "shards"  # per-shape files of a build in progress
+SHAPES_DIRNAME = "shapes"  # per-shape files (.npy + .json record) of a build
 LOCK_NAME = ".lock"  # one writer per dataset class and per run folder
 CHECKPOINT_NAME = "checkpoint.pt"  # full resumable state of a run
 WEIGHTS_NAME = "generator.pt"  # generator weights + metadata only (what is shipped)
 LOG_NAME = "log.csv"
 CONFIG_NAME = "config.yaml"  # resolved profile of a run
 COMMAND_NAME = "command.txt"  # the command line that trained a shipped model
+TENSORBOARD_DIRNAME = "tensorboard"  # TensorBoard events of a run
 LATENTS_NAME = "z.npy"
 SAMPLES_MANIFEST_NAME = "samples.json"
 EVALUATION_JSON = "evaluation.json"
@@ -150,6 +155,11 @@ def results_path(profile_name: str, out_dir: str | os.PathLike | None = None) ->
 def run_dir(profile: str, category: str, kind: str) -> Path:
     """Full training run folder (checkpoint, log, config): ``<build>/runs/<profile>/<class>/<kind>``."""
     return build_dir() / "runs" / profile / category / kind
+
+
+def samples_dir(profile: str, category: str, model: str) -> Path:
+    """Default output of ``paper-repro sample``: ``<build>/samples/<profile>/<class>/<model>``."""
+    return build_dir() / "samples" / profile / category / model
 
 
 def dataset_dir(source: str, resolution: int, root: Path | None = None) -> Path:

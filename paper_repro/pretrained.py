@@ -6,7 +6,9 @@ The notebooks never train by hand. They ask :func:`ensure_trained` for a model f
    (:func:`paper_repro.paths.checkpoint_dir`; committed for the ``cpu`` profile), that folder;
 2. otherwise a run folder ``<build>/runs/<profile>/<class>/<kind>/``, trained by
    :func:`paper_repro.training.train` after the profile's dataset is built (cached). A run
-   that is already there is resumed, and reused as is once it reached the profile's steps.
+   that is already there is resumed from its checkpoint, and reused as is once it reached the
+   profile's steps; a run folder without a checkpoint (killed before its first one) starts
+   again.
 
 ``<build>`` is ``$PAPER_REPRO_BUILD`` when set, else :data:`paper_repro.paths.BUILD_DIR`; the
 test suite points it (and ``$PAPER_REPRO_DATA``) at scratch folders so that smoke runs never
@@ -24,10 +26,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from .checkpoint import CheckpointError, load_checkpoint
-from .paths import CHECKPOINT_NAME, WEIGHTS_NAME
-from .config import CATEGORIES, load_profile
-from .paths import checkpoint_dir, run_dir
+from .config import CATEGORIES, check_category, load_profile
+from .paths import CHECKPOINT_NAME, WEIGHTS_NAME, checkpoint_dir, run_dir
+from .training import KINDS as _TRAINABLE
+from .training import CheckpointError, load_checkpoint
+from .training import train as train_model
 
 __all__ = [
     "KINDS",
@@ -39,7 +42,7 @@ __all__ = [
 ]
 
 #: The models a notebook may ask for.
-KINDS = ("lfg", "hfg", "voxel")
+KINDS = tuple(_TRAINABLE)
 
 
 def shipped_dir(profile_name: str, category: str, kind: str) -> Path | None:
@@ -63,8 +66,7 @@ def _finished(folder: Path, steps: int) -> bool:
 def _check(kind: str, category: str) -> None:
     if kind not in KINDS:
         raise ValueError(f"unknown model kind {kind!r} (known: {', '.join(KINDS)})")
-    if category not in CATEGORIES:
-        raise ValueError(f"unknown class {category!r} (known: {', '.join(CATEGORIES)})")
+    check_category(category)
 
 
 def ensure_trained(kind: str, profile_name: str, category: str, *, train: bool = False, progress: bool = True,
@@ -85,7 +87,7 @@ def ensure_trained(kind: str, profile_name: str, category: str, *, train: bool =
     Path
         A folder holding ``generator.pt`` (and, for runs trained here, ``checkpoint.pt``,
         ``config.yaml`` and ``log.csv``), loadable by
-        :func:`paper_repro.checkpoint.load_generator`.
+        :func:`paper_repro.training.load_generator`.
     """
     _check(kind, category)
     if not train:
@@ -96,12 +98,15 @@ def ensure_trained(kind: str, profile_name: str, category: str, *, train: bool =
     out = run_dir(profile_name, category, kind)
     if _finished(out, profile.train.steps):
         return out
-    from .training import train as train_model  # torch training code only when needed
-
     if not train and profile_name != "smoke":
         print(f"no shipped {kind} checkpoint for {category} at {checkpoint_dir(profile_name, category, kind)}; "
               f"training {profile.train.steps} steps into {out}")
-    train_model(kind, profile, category, out, resume=True, progress=progress, device=device)
+    # Resume what a checkpoint holds. A folder without one holds at most the log of a run killed
+    # before its first checkpoint, so it starts afresh; a generator.pt put there by hand is kept.
+    resumable = (out / CHECKPOINT_NAME).is_file()
+    fresh_over_log = not resumable and not (out / WEIGHTS_NAME).exists()
+    train_model(kind, profile, category, out, resume=resumable, overwrite=fresh_over_log, progress=progress,
+                device=device)
     return out
 
 

@@ -3,16 +3,22 @@
 Saved beside every checkpoint, dataset, sample set, evaluation and figure. Kept apart from
 :mod:`paper_repro.paths` (which only names places): provenance *describes* outputs, and it
 never decides their identity (a dataset's identity is what its data is, see
-:func:`paper_repro.data.build.dataset_identity`).
+the "Identity" section of :mod:`paper_repro.data.build`).
 """
 
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
+from typing import Any, Mapping
 
+import yaml
+
+from .config import Profile, profile_to_dict
+from .io import atomic_write_text
 from .paths import FIGURES_DIR, REPO_ROOT, RESULTS_DIR
 
-__all__ = ["git_revision"]
+__all__ = ["git_revision", "write_config"]
 
 
 def git_revision() -> str:
@@ -35,3 +41,10 @@ def git_revision() -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return rev + ("+dirty" if dirty else "")
+
+
+def write_config(path: str | Path, profile: Profile, header: Mapping[str, Any]) -> None:
+    """Write the resolved ``profile`` as YAML to ``path`` (atomically), preceded by ``header``
+    (e.g. kind, class, git revision, seed) as ``# key: value`` comment lines."""
+    comments = "".join(f"# {k}: {v}\n" for k, v in header.items())
+    atomic_write_text(path, comments + yaml.safe_dump(profile_to_dict(profile), sort_keys=False))

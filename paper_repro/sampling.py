@@ -29,11 +29,10 @@ Example
 
 from __future__ import annotations
 
-import argparse
+import contextlib
 import dataclasses
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,14 +42,17 @@ import numpy as np
 import torch
 from torch import nn
 
-from .config import CATEGORIES, Profile
+from .config import Profile
+from .errors import ReproError
 from .grid import SYMMETRY_AXIS
 from .io import atomic_path, atomic_save_npy, atomic_write_json
+from .locks import make_folder
 from .mesh import MESH_FORMATS, EmptySurfaceError, export_mesh, field_to_mesh, voxels_to_mesh
 from .models.lfg import sample_z
-from .paths import LATENTS_NAME, SAMPLES_MANIFEST_NAME, build_dir, checkpoint_dir
+from .paths import LATENTS_NAME, SAMPLES_MANIFEST_NAME, checkpoint_dir
 from .provenance import git_revision
 from .spectral import lowpass
+from .training import CheckpointError, CheckpointNotFoundError, load_generator, resolve_device
 
 __all__ = [
     "SYMMETRY_MODES",
@@ -60,18 +62,37 @@ __all__ = [
     "symmetrize",
     "interpolate_latents",
     "latent_arithmetic",
+    "SamplingError",
+    "check_choice",
+    "check_at_least",
     "Sampler",
     "VoxelSampler",
     "resolve_checkpoints",
+    "check_outputs",
     "write_samples",
-    "add_arguments",
-    "run_cli",
 ]
 
 SYMMETRY_MODES = ("average", "copy", "none")
 INTERPOLATIONS = ("linear", "slerp")
 #: Stage names in pipeline order (``detail`` is None without an HFG, or for the voxel model).
 STAGES = ("raw", "low", "detail", "final")
+_ARRAYS = ("z", *STAGES)  # the array fields of :class:`Stages`
+
+
+class SamplingError(ReproError, ValueError):
+    """A sampling setting that cannot work (batch size, output format, view, image size)."""
+
+
+def check_choice(what: str, value, choices: Sequence) -> None:
+    """A :class:`SamplingError` naming ``what`` unless ``value`` is one of ``choices``."""
+    if value not in choices:
+        raise SamplingError(f"{what} must be one of {tuple(choices)}, got {value!r}")
+
+
+def check_at_least(what: str, value: int, least: int) -> None:
+    """A :class:`SamplingError` naming ``what`` unless ``value >= least``."""
+    if value < least:
+        raise SamplingError(f"{what} must be >= {least}, got {value}")
 
 
 # --------------------------------------------------------------------------- field helpers
@@ -89,10 +110,8 @@ def symmetrize(field, axis: int = SYMMETRY_AXIS, mode: str = "average"):
     -------
     Same type, shape and dtype; exactly symmetric: ``flip(out, axis) == out``.
     """
-    if mode not in SYMMETRY_MODES:
-        raise ValueError(f"symmetry must be one of {SYMMETRY_MODES}, got {mode!r}")
-    if axis not in (0, 1, 2):
-        raise ValueError(f"axis must be a spatial axis 0, 1 or 2, got {axis}")
+    check_choice("symmetry", mode, SYMMETRY_MODES)
+    check_choice("axis (a spatial axis)", axis, (0, 1, 2))
     if mode == "none":
         return field
     dim = field.ndim - 3 + axis
@@ -125,10 +144,8 @@ def interpolate_latents(z0, z1, n: int, method: str = "linear") -> torch.Tensor:
     -------
     (n, z_dim) float32 tensor on the CPU; row 0 is ``z0`` and row ``n - 1`` is ``z1`` exactly.
     """
-    if method not in INTERPOLATIONS:
-        raise ValueError(f"method must be one of {INTERPOLATIONS}, got {method!r}")
-    if n < 2:
-        raise ValueError(f"an interpolation needs n >= 2 steps, got {n}")
+    check_choice("method", method, INTERPOLATIONS)
+    check_at_least("n (steps of an interpolation)", n, 2)
     a = torch.as_tensor(z0, dtype=torch.float64).flatten().cpu()
     b = torch.as_tensor(z1, dtype=torch.float64).flatten().cpu()
     if a.shape != b.shape:
@@ -190,8 +207,7 @@ class Stages:
     def select(self, index) -> Stages:
         """The samples at ``index`` (int, slice or index array), batch axis kept."""
         index = [index] if isinstance(index, (int, np.integer)) else index
-        pick = {n: None if getattr(self, n) is None else getattr(self, n)[index] for n in ("z", *STAGES)}
-        return dataclasses.replace(self, **pick)
+        return Stages._combine([self], lambda arrays: arrays[0][index])
 
     def mesh(self, i: int, stage: str = "final", **mesh_kwargs):
         """Surface of sample ``i`` at ``stage``: marching cubes for SDF stages
@@ -212,12 +228,15 @@ class Stages:
     @staticmethod
     def concat(parts: Sequence[Stages]) -> Stages:
         """Join batches computed in chunks (same kind and settings)."""
+        return Stages._combine(parts, np.concatenate)
+
+    @staticmethod
+    def _combine(parts: Sequence[Stages], combine: Callable[[list[np.ndarray]], np.ndarray]) -> Stages:
+        """``parts[0]`` with each array field replaced by ``combine`` of that field over ``parts``
+        (a stage that is None in ``parts[0]`` stays None)."""
         first = parts[0]
-        join = {
-            n: None if getattr(first, n) is None else np.concatenate([getattr(p, n) for p in parts])
-            for n in ("z", *STAGES)
-        }
-        return dataclasses.replace(first, **join)
+        arrays = {n: None if getattr(first, n) is None else combine([getattr(p, n) for p in parts]) for n in _ARRAYS}
+        return dataclasses.replace(first, **arrays)
 
 
 # --------------------------------------------------------------------------- samplers
@@ -232,13 +251,11 @@ class _LatentSampler:
     kind = "sdf"
 
     def __init__(self, profile: Profile, z_dim: int, *, device, symmetry: str, batch_size: int):
-        if symmetry not in SYMMETRY_MODES:
-            raise ValueError(f"symmetry must be one of {SYMMETRY_MODES}, got {symmetry!r}")
-        if batch_size < 1:
-            raise ValueError(f"batch_size must be positive, got {batch_size}")
+        check_choice("symmetry", symmetry, SYMMETRY_MODES)
+        check_at_least("batch_size", batch_size, 1)
         self.profile = profile
         self.z_dim = int(z_dim)
-        self.device = torch.device(device)
+        self.device = resolve_device(device)
         self.symmetry = symmetry
         self.batch_size = int(batch_size)
         self.meta: dict = {}  # checkpoint provenance, filled by the loaders
@@ -255,11 +272,16 @@ class _LatentSampler:
         """``(n, z_dim)`` float32 CPU latents ``U[-1, 1]`` from ``seed`` (same on any device)."""
         return sample_z(n, self.z_dim, seed=seed)
 
-    def run(self, z) -> Stages:
-        """Every stage for the latents ``z`` (``(B, z_dim)``), in chunks of ``batch_size``."""
+    def check_z(self, z) -> torch.Tensor:
+        """``z`` as a ``(B, z_dim)`` float32 tensor, or a :class:`SamplingError`."""
         z = torch.as_tensor(z, dtype=torch.float32)
         if z.ndim != 2 or z.shape[1] != self.z_dim:
-            raise ValueError(f"z must be (B, {self.z_dim}), got {tuple(z.shape)}")
+            raise SamplingError(f"z must be (B, {self.z_dim}), got {tuple(z.shape)}")
+        return z
+
+    def run(self, z) -> Stages:
+        """Every stage for the latents ``z`` (``(B, z_dim)``), in chunks of ``batch_size``."""
+        z = self.check_z(z)
         parts = []
         with torch.inference_mode():
             for start in range(0, z.shape[0], self.batch_size):
@@ -275,7 +297,7 @@ class _LatentSampler:
                     )
                 )
         if not parts:
-            raise ValueError("z is empty")
+            raise SamplingError("z is empty")
         return Stages.concat(parts)
 
     def sample(self, n: int, seed: int = 0) -> Stages:
@@ -333,13 +355,12 @@ class Sampler(_LatentSampler):
     @classmethod
     def from_checkpoints(cls, lfg_path, hfg_path=None, *, device="cpu", symmetry: str = "average",
                          batch_size: int = 8) -> Sampler:
-        """Load the generators with :func:`paper_repro.checkpoint.load_generator`.
+        """Load the generators with :func:`paper_repro.training.load_generator`.
 
         The low-pass comes from the HFG's profile (the split it was trained on); the LFG's
-        and HFG's resolution, latent size and truncation must agree.
+        and HFG's resolution, latent size and truncation must agree (else a
+        :class:`~paper_repro.training.CheckpointError`).
         """
-        from .checkpoint import load_generator
-
         lfg, lfg_profile, lfg_meta = load_generator(lfg_path, "lfg", device)
         hfg, profile = None, lfg_profile
         meta = {"lfg": lfg_meta}
@@ -348,7 +369,7 @@ class Sampler(_LatentSampler):
             for what in ("resolution", "truncation"):
                 a, b = getattr(lfg_profile.data, what), getattr(hfg_profile.data, what)
                 if a != b:
-                    raise ValueError(f"LFG ({lfg_path}) and HFG ({hfg_path}) disagree on data.{what}: {a} vs {b}")
+                    raise CheckpointError(f"LFG ({lfg_path}) and HFG ({hfg_path}) disagree on data.{what}: {a} vs {b}")
             profile = dataclasses.replace(lfg_profile, spectral=hfg_profile.spectral)
         sampler = cls(lfg, hfg, profile=profile, device=device, symmetry=symmetry, batch_size=batch_size)
         sampler.meta = meta
@@ -377,9 +398,7 @@ class VoxelSampler(_LatentSampler):
 
     @classmethod
     def from_checkpoint(cls, path, *, device="cpu", symmetry: str = "none", batch_size: int = 8) -> VoxelSampler:
-        """Load the baseline with :func:`paper_repro.checkpoint.load_generator`."""
-        from .checkpoint import load_generator
-
+        """Load the baseline with :func:`paper_repro.training.load_generator`."""
         generator, profile, meta = load_generator(path, "voxel", device)
         sampler = cls(generator, profile=profile, device=device, symmetry=symmetry, batch_size=batch_size)
         sampler.meta = {"voxel": meta}
@@ -395,6 +414,9 @@ def resolve_checkpoints(category: str, *, profile: str = "cpu", checkpoint: str 
     ``checkpoint`` is a category folder (``checkpoints/<profile>/<category>``, holding
     ``lfg/``, ``hfg/``, ``voxel/``); without it the shipped ``checkpoints/<profile>/<category>``
     is used. ``lfg`` / ``hfg`` name a model's folder or file directly and win over both.
+
+    Raises :class:`~paper_repro.training.CheckpointNotFoundError` (a ``FileNotFoundError``)
+    for a model that is not there.
     """
     root = Path(checkpoint) if checkpoint is not None else checkpoint_dir(profile, category, "lfg").parent
     if model == "voxel":
@@ -405,8 +427,42 @@ def resolve_checkpoints(category: str, *, profile: str = "cpu", checkpoint: str 
     for kind, path in found.items():
         if path is not None and not path.exists():
             hint = " (or pass --no-hfg for LFG-only samples)" if kind == "hfg" else ""
-            raise FileNotFoundError(f"no {kind} checkpoint at {path}{hint}")
+            raise CheckpointNotFoundError(f"no {kind} checkpoint at {path}{hint}")
     return found
+
+
+#: Stages that :func:`write_samples` can mesh (``detail`` is a residual, not a shape).
+MESHABLE_STAGES = ("raw", "low", "final")
+
+
+def check_outputs(formats: Sequence[str], stages: Sequence[str], view, size: tuple[int, int]) -> None:
+    """Refuse, before anything is written, output settings that :func:`write_samples` would
+    fail on midway.
+
+    Parameters
+    ----------
+    formats : ``"png"`` and mesh formats of :data:`paper_repro.mesh.MESH_FORMATS`.
+    stages : a subset of :data:`MESHABLE_STAGES`.
+    view : a camera preset name of :data:`paper_repro.render.VIEWS` (or a ``View``).
+    size : (H, W) image size in pixels, both >= 1.
+
+    Raises
+    ------
+    SamplingError
+        naming the setting and what is allowed.
+    """
+    from .render import VIEWS
+
+    unknown = sorted(set(formats) - {"png", *MESH_FORMATS})
+    if unknown:
+        raise SamplingError(f"unknown output format {unknown[0]!r} (known: png, {', '.join(MESH_FORMATS)})")
+    bad_stages = sorted(set(stages) - set(MESHABLE_STAGES))
+    if bad_stages:
+        raise SamplingError(f"stage {bad_stages[0]!r} cannot be meshed (known: {', '.join(MESHABLE_STAGES)})")
+    if isinstance(view, str) and view not in VIEWS:
+        raise SamplingError(f"unknown view {view!r} (known: {', '.join(VIEWS)})")
+    if len(size) != 2 or min(size) < 1:
+        raise SamplingError(f"image size must be two positive pixel counts, got {tuple(size)}")
 
 
 def write_samples(
@@ -430,29 +486,34 @@ def write_samples(
 
     Everything is written atomically. A sample whose field has no surface is listed under
     ``"empty"`` in ``samples.json`` and gets no mesh or image. Returns that manifest.
+
+    The settings (:func:`check_outputs`), ``z`` and the renderer are checked before the first
+    file is written, so a bad setting leaves no partial output.
     """
     from tqdm import tqdm
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    check_outputs(formats, stages, view, size)
+    z = sampler.check_z(z)
+    if len(z) == 0:
+        raise SamplingError("z is empty: nothing to sample")
     mesh_formats = [f for f in formats if f != "png"]
-    unknown = sorted(set(mesh_formats) - set(MESH_FORMATS))
-    if unknown:
-        raise ValueError(f"unknown output format {unknown[0]!r} (known: png, {', '.join(MESH_FORMATS)})")
-    z = torch.as_tensor(z, dtype=torch.float32)
-    atomic_save_npy(out / LATENTS_NAME, z.numpy())
-    renderer = None
-    if "png" in formats:
-        from .render import Renderer
-
-        renderer = Renderer(size=size, backend=backend)
     mesh_kwargs = dict(mesh_kwargs or {})
     if sampler.kind == "voxel":
         mesh_kwargs = {}  # cubes take no smoothing options
+    out = Path(out_dir)
     empty: list[dict] = []
     seconds = {"generate": 0.0, "mesh": 0.0, "render": 0.0}
-    bar = tqdm(total=z.shape[0], desc="sampling", unit="shape", disable=not progress)
-    try:
+    with contextlib.ExitStack() as stack:
+        renderer = None
+        if "png" in formats:
+            from .render import Renderer
+
+            renderer = Renderer(size=size, backend=backend)  # no GL: fails here, before any output
+            stack.callback(renderer.close)
+        make_folder(out)
+        atomic_save_npy(out / LATENTS_NAME, z.numpy())
+        bar = tqdm(total=z.shape[0], desc="sampling", unit="shape", disable=not progress)
+        stack.callback(bar.close)
         for start in range(0, z.shape[0], sampler.batch_size):
             t0 = time.perf_counter()
             batch = sampler.run(z[start : start + sampler.batch_size])
@@ -481,10 +542,6 @@ def write_samples(
                         _save_png(out / f"{i:03d}_{name}.png", renderer.render(mesh, view))
                         seconds["render"] += time.perf_counter() - t0
                 bar.update(1)
-    finally:
-        bar.close()
-        if renderer is not None:
-            renderer.close()
     manifest = {
         "kind": sampler.kind,
         "n": int(z.shape[0]),
@@ -514,82 +571,3 @@ def _save_png(path: Path, image: np.ndarray) -> None:
 
     with atomic_path(path) as tmp:
         Image.fromarray(image).save(tmp, format="PNG")
-
-
-# --------------------------------------------------------------------------- command line
-def _csv(choices: Sequence[str]) -> Callable[[str], list[str]]:
-    def parse(text: str) -> list[str]:
-        items = [t.strip().lower() for t in text.split(",") if t.strip()]
-        bad = [t for t in items if t not in choices]
-        if bad or not items:
-            raise argparse.ArgumentTypeError(f"expected a comma-separated subset of {', '.join(choices)}, got {text!r}")
-        return items
-
-    return parse
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``paper-repro sample``."""
-    parser.add_argument("--class", dest="category", choices=CATEGORIES, default="chair", help="shape class")
-    parser.add_argument("--model", choices=("sdf", "voxel"), default="sdf",
-                        help="our LFG+HFG (sdf) or the voxel 3D-GAN baseline")
-    parser.add_argument("--profile", default="cpu",
-                        help="whose shipped checkpoints to use when --checkpoint is not given (default: cpu)")
-    parser.add_argument("--checkpoint", type=Path, help="category folder holding lfg/, hfg/ (and voxel/)")
-    parser.add_argument("--lfg", type=Path, help="LFG (or, with --model voxel, baseline) run folder or file")
-    parser.add_argument("--hfg", type=Path, help="HFG run folder or file")
-    parser.add_argument("--no-hfg", action="store_true", help="LFG only: final = lowpass(LFG(z))")
-    parser.add_argument("--n", type=int, default=16, help="number of shapes")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the latent vectors")
-    parser.add_argument("--batch-size", type=int, default=8)
-    parser.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto (cuda when present)")
-    parser.add_argument("--symmetry", choices=SYMMETRY_MODES, default=None,
-                        help="mirror symmetry about x = 0 (default: average; none for the voxel baseline)")
-    parser.add_argument("--out", type=Path, help="output folder (default build/samples/<profile>/<class>/<model>)")
-    parser.add_argument("--save-fields", action="store_true", help="also write every stage's field as .npy")
-    parser.add_argument("--formats", type=_csv(("png", *MESH_FORMATS)), default=["obj", "png"],
-                        help="comma-separated: png and mesh formats obj, ply, stl, glb (default obj,png)")
-    parser.add_argument("--stages", type=_csv(("raw", "low", "final")), default=["final"],
-                        help="which stages to mesh and render (default final)")
-    parser.add_argument("--view", default="three_quarter", help="camera preset of paper_repro.render.VIEWS")
-    parser.add_argument("--size", type=int, default=512, help="image side in pixels")
-    parser.add_argument("--smooth-steps", type=int, default=5, help="Taubin smoothing iterations (0: none)")
-    parser.add_argument("--largest-component", action="store_true", help="drop all but the largest piece")
-    parser.add_argument("--gl", choices=("osmesa", "egl"), default=None,
-                        help="offscreen GL backend (default $PAPER_REPRO_GL or osmesa)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def _device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
-
-
-def run_cli(args: argparse.Namespace) -> int:
-    """``paper-repro sample``: a thin wrapper over :class:`Sampler` and :func:`write_samples`."""
-    device = _device(args.device)
-    try:
-        paths = resolve_checkpoints(args.category, profile=args.profile, checkpoint=args.checkpoint, lfg=args.lfg,
-                                    hfg=args.hfg, model=args.model, use_hfg=not args.no_hfg)
-    except FileNotFoundError as exc:
-        print(f"paper-repro sample: {exc}", file=sys.stderr)
-        return 2
-    if args.model == "voxel":
-        sampler = VoxelSampler.from_checkpoint(paths["voxel"], device=device, symmetry=args.symmetry or "none",
-                                               batch_size=args.batch_size)
-    else:
-        sampler = Sampler.from_checkpoints(paths["lfg"], paths["hfg"], device=device,
-                                           symmetry=args.symmetry or "average", batch_size=args.batch_size)
-    out = args.out or build_dir() / "samples" / args.profile / args.category / args.model
-    manifest = write_samples(
-        sampler, sampler.sample_z(args.n, args.seed), out,
-        formats=args.formats, stages=args.stages, save_fields=args.save_fields,
-        mesh_kwargs={"smooth_steps": args.smooth_steps,
-                     "components": "largest" if args.largest_component else "all"},
-        view=args.view, size=(args.size, args.size), backend=args.gl, progress=not args.quiet,
-        meta={"seed": args.seed, "category": args.category},
-    )
-    missing = f" ({len(manifest['empty'])} without surface)" if manifest["empty"] else ""
-    print(f"wrote {manifest['n']} samples to {out}{missing}")
-    return 0

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from paper_repro.paths import CHECKPOINT_NAME, WEIGHTS_NAME
-from paper_repro.checkpoint import (
+from paper_repro.training import (
     CheckpointError,
     capture_rng,
     check_resumable,
@@ -21,10 +21,10 @@ from paper_repro.checkpoint import (
     load_generator,
     restore_rng,
     save_checkpoint,
+    train_on_arrays,
 )
 from paper_repro.config import load_profile, profile_to_dict
 from paper_repro.models import sample_z
-from paper_repro.training import train_on_arrays
 
 from conftest import random_spheres
 

@@ -18,7 +18,8 @@ from paper_repro.config import load_profile
 from paper_repro.data import build as B
 from paper_repro.data import procedural, shapenet
 from paper_repro.provenance import git_revision
-from paper_repro.data.build import assign_split, build_dataset, ensure_dataset, load_manifest, load_split
+from paper_repro.data import build_dataset, ensure_dataset, load_manifest, load_split
+from paper_repro.data.plan import SPLITS, assign_split
 
 R = 16
 
@@ -127,13 +128,13 @@ def test_procedural_build_end_to_end(tmp_path):
             assert (arr[entry["row"]] < 0).any() and entry["inside_cells"] == int((arr[entry["row"]] > 0).sum())
         # A stored row is exactly the geometry pipeline's field of that shape.
         entry = manifest["shapes"][1]
-        shape = procedural.make_shape(category, entry["index"], 0)
+        shape = procedural.make_shape(category, entry["index"], 0, resolution=R)  # made for this grid
         v, norm = geometry.normalize_mesh(shape.vertices, padding=0.05)
         np.testing.assert_array_equal(arr[entry["row"]], geometry.mesh_to_sdf(v, shape.faces, R))
         assert entry["normalization"] == norm.to_dict()
         # Splits are contiguous row ranges; load_split maps them without copying.
         total = 0
-        for split in B.SPLITS:
+        for split in SPLITS:
             lo, hi = manifest["splits"][split]
             part = load_split(out, category, split)
             assert part.shape == (hi - lo, R, R, R) and part.dtype == np.float32
@@ -280,7 +281,7 @@ def test_split_is_deterministic_balanced_and_stable_as_count_grows(tmp_path):
     ids = [f"{i:05d}" for i in range(3000)]
     splits = [assign_split("chair", i, 0) for i in ids]
     assert splits == [assign_split("chair", i, 0) for i in ids]
-    frac = {s: splits.count(s) / len(ids) for s in B.SPLITS}
+    frac = {s: splits.count(s) / len(ids) for s in SPLITS}
     assert abs(frac["train"] - 0.8) < 0.03 and abs(frac["val"] - 0.1) < 0.02 and abs(frac["test"] - 0.1) < 0.02
     assert splits != [assign_split("chair", i, 1) for i in ids]
     out = tmp_path / "grow"
@@ -296,7 +297,9 @@ def test_changed_parameters_rebuild_instead_of_reusing(tmp_path):
     out = tmp_path / "p"
     build(out, categories=["chair"], count=2)
     h1 = load_manifest(out, "chair")["manifest_hash"]
-    report = build(out, categories=["chair"], count=2, padding=0.1)
+    with pytest.raises(ValueError, match="padding 0.05 \\(asked: 0.1\\).*--overwrite"):
+        build(out, categories=["chair"], count=2, padding=0.1)  # another dataset: never silently replaced
+    report = build(out, categories=["chair"], count=2, padding=0.1, overwrite=True)
     assert report.classes["chair"].built == 2
     assert load_manifest(out, "chair")["manifest_hash"] != h1
     assert load_manifest(out, "chair")["build"]["padding"] == 0.1

@@ -1,4 +1,4 @@
-"""The ablation (:mod:`paper_repro.evaluate`): rows, intervals, outputs and the command line.
+"""The ablation (:mod:`paper_repro.evaluation`): rows, intervals, outputs and the command line.
 
 Everything runs on the ``smoke`` profile with the dataset, the trained runs and the results in
 scratch folders. The metric core is checked on hand-made rows whose ranking is known (real
@@ -15,8 +15,8 @@ import pytest
 
 from conftest import sphere_sdf
 from paper_repro import cli
-from paper_repro.data.build import ensure_dataset, load_split
-from paper_repro.evaluate import (
+from paper_repro.data import ensure_dataset, load_split
+from paper_repro.evaluation import (
     METRICS,
     MIN_SAMPLES,
     ROWS,
@@ -63,7 +63,10 @@ def sphere_fields(n: int, radius: float = 0.3, r: int = 16) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- the metric core
-def test_rows_metrics_intervals_bound_and_empty_samples(scratch):
+@pytest.fixture(scope="module")
+def core(scratch):
+    """Hand-made rows against six real chairs: six other chairs (also the training set of the
+    novelty column), one sphere six times, half of them without surface, and the spheres as voxels."""
     fields = np.asarray(load_split(ensure_dataset("smoke", ["chair"], progress=False), "chair", "all"))
     reference, train = fields[:6], fields[6:12]
     spheres = sphere_fields(6)
@@ -71,8 +74,12 @@ def test_rows_metrics_intervals_bound_and_empty_samples(scratch):
     empty[:3] = -1.0  # all outside: no surface
     rows = [RowSamples("train split", scale_sdf(train, TRUNCATION)), RowSamples("bad", spheres),
             RowSamples("half empty", empty), RowSamples("voxels", (spheres > 0).astype(np.float32), kind="voxel")]
-    out = evaluate_rows(rows, reference, truncation=TRUNCATION, cutoff=2, points=256, n_boot=100, progress=False)
+    return evaluate_rows(rows, reference, truncation=TRUNCATION, cutoff=2, points=256, n_boot=100,
+                         train_fields=train, progress=False)
 
+
+def test_rows_metrics_intervals_bound_and_empty_samples(core):
+    out = core
     ref = out["reference"]
     assert ref["n_shapes"] == 6 and ref["n_points"] + ref["n_empty"] == 6
     assert ref["metrics"]["components"] >= 1 and 0 <= ref["metrics"]["watertight"] <= 1
@@ -99,6 +106,39 @@ def test_rows_metrics_intervals_bound_and_empty_samples(scratch):
     voxels = out["rows"]["voxels"]
     assert voxels["metrics"]["eikonal"] is None, "no distance field, no Eikonal error"
     assert voxels["metrics"]["watertight"]["estimate"] == 1.0  # a solid ball of cubes is closed
+
+
+def test_whole_shape_and_novelty_columns(core):
+    ref, rows = core["reference"], core["rows"]
+    own = ref["metrics"]
+    assert 0.0 < own["largest_piece"] <= 1.0 and 0.0 <= own["whole"] <= 1.0
+    # Copies of the training shapes sit at the floor of two samplings of one surface, each
+    # nearest its own original; held-out chairs and a sphere lie farther from the training set.
+    # (A smoke chair can be thinner than a voxel: no surface, in neither set.)
+    train_row = rows["train split"]
+    empty = train_row["per_sample"]["empty"]
+    assert ref["n_train"] == 6 and ref["n_train_empty"] == sum(empty) < 6
+    assert train_row["per_sample"]["nearest_train_index"] == [None if e else i for i, e in enumerate(empty)]
+    floor = train_row["metrics"]["nearest_train_cd"]["estimate"]
+    assert floor < own["nearest_train_cd"] < rows["bad"]["metrics"]["nearest_train_cd"]["estimate"]
+    assert floor == pytest.approx(float(np.median([v for v in train_row["per_sample"]["nearest_train_cd"] if v])))
+    # A sphere is one piece, as a mesh and as a ball of cubes; empty samples are left out.
+    for name in ("bad", "voxels"):
+        m = rows[name]["metrics"]
+        assert m["largest_piece"]["estimate"] == m["whole"]["estimate"] == 1.0
+    half = rows["half empty"]
+    assert half["metrics"]["largest_piece"]["n"] == half["metrics"]["nearest_train_cd"]["n"] == 3
+    assert half["per_sample"]["largest_piece_share"] == [None] * 3 + [1.0] * 3
+    assert half["per_sample"]["nearest_train_cd"][:3] == [None] * 3
+
+
+def test_evaluate_rows_without_training_shapes_has_no_novelty(scratch):
+    fields = np.asarray(load_split(ensure_dataset("smoke", ["chair"], progress=False), "chair", "all"))
+    out = evaluate_rows([RowSamples("spheres", sphere_fields(3))], fields[:3], truncation=TRUNCATION, cutoff=2,
+                        points=64, n_boot=20, progress=False)
+    assert out["reference"]["metrics"]["nearest_train_cd"] is None and out["reference"]["n_train"] == 0
+    row = out["rows"]["spheres"]
+    assert row["metrics"]["nearest_train_cd"] is None and row["metrics"]["largest_piece"]["estimate"] == 1.0
 
 
 def test_compare_rows_claims_only_what_the_intervals_support():
@@ -165,6 +205,21 @@ def test_load_or_evaluate_reuses_a_matching_result(smoke_run):
     again = load_or_evaluate("smoke", ["car"], n=6, points=256, n_boot=50, progress=False)
     assert path.stat().st_mtime_ns == stamp, "same settings, same checkpoints: nothing recomputed"
     assert again == json.loads(path.read_text())
+
+
+def test_load_or_evaluate_recomputes_a_result_with_other_columns(smoke_run, tmp_path, monkeypatch):
+    from paper_repro.evaluation import loop
+
+    stored = json.loads(results_path("smoke").read_text())
+    monkeypatch.setattr(loop, "evaluate", lambda *args, **kwargs: "recomputed")
+    kwargs = {"n": 6, "points": 256, "n_boot": 50, "progress": False, "out_dir": tmp_path}
+    path = results_path("smoke", tmp_path)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps(stored))
+    assert load_or_evaluate("smoke", ["car"], **kwargs) == stored
+    stored["metrics"] = stored["metrics"][:-1]  # written before a column was added
+    path.write_text(json.dumps(stored))
+    assert load_or_evaluate("smoke", ["car"], **kwargs) == "recomputed"
 
 
 def test_cli_exit_codes(smoke_run, scratch, capsys):

@@ -1,7 +1,8 @@
-"""Figures: every figure function on small synthetic inputs, the figure-data helpers, saving.
+"""Figures: every figure function and the layout helpers on small synthetic inputs, saving.
 
 Figure functions are checked by what they lay out (how many image panels, lines, labels),
-never pixel by pixel; renders by coverage and colour, skipped with the reason without GL.
+never pixel by pixel. Every figure is a plain ``Figure`` (no pyplot state), so nothing here
+closes figures; :func:`test_no_figure_is_left_open_in_pyplot` checks that none was opened.
 """
 
 from __future__ import annotations
@@ -10,39 +11,32 @@ import json
 
 import numpy as np
 import pytest
-import trimesh
 from matplotlib.figure import Figure
 from PIL import Image
 
-from conftest import needs_gl, sphere_sdf
-from paper_repro import figures
-from paper_repro.geometry import gradient_norm, ray_parity_inside
+from conftest import sphere_sdf
 from paper_repro.figures import (
     EXPECTED_FIGURES,
-    SCENE_COLORS,
-    SignComparison,
     arithmetic_figure,
+    collage,
     collage_figure,
-    compose_scene,
     eikonal_figure,
+    evaluation_metrics_figure,
+    evaluation_spectra_figure,
     field_slices,
     frequency_split_figure,
     interpolation_figure,
-    render_scene,
-    render_size,
-    render_stages,
     rendered_scene_figure,
     save_figure,
     sdf_slices_figure,
-    sign_comparison,
-    stage_meshes,
+    strip,
     surface_comparison_figure,
     training_curves,
     winding_sign_figure,
 )
-from paper_repro.grid import grid_points
-from paper_repro.paths import MESHES_DIR
-from paper_repro.sampling import Stages
+from paper_repro.geometry import SignComparison
+from paper_repro.paths import RESULTS_DIR, results_path
+from paper_repro.render import placeholder_image
 from paper_repro.spectral import split
 from paper_repro.training import LOG_COLUMNS
 
@@ -60,21 +54,6 @@ def image(h: int = 40, w: int = 48, seed: int = 0) -> np.ndarray:
 
 def image_axes(fig: Figure) -> list:
     return [ax for ax in fig.axes if ax.images]
-
-
-@pytest.fixture(autouse=True)
-def _close_all():
-    yield
-    import matplotlib.pyplot as plt
-
-    plt.close("all")
-
-
-def sphere_stages(n: int = 3) -> Stages:
-    """SDF stages of spheres of growing radius (the last one has no surface)."""
-    raw = np.stack([sphere_sdf(R, r) for r in np.linspace(0.2, 0.35, n - 1)] + [np.full((R,) * 3, -1, np.float32)])
-    low, detail = split(raw, 2)
-    return Stages(z=np.zeros((n, 4), np.float32), raw=raw, low=low, detail=detail, final=low + detail)
 
 
 # --------------------------------------------------------------------------- registry, saving
@@ -98,66 +77,8 @@ def test_save_figure_writes_png_and_sidecar(tmp_path, monkeypatch):
     assert "git_revision" in meta
 
 
-# --------------------------------------------------------------------------- figure data
-def test_render_size_depends_on_profile():
-    assert render_size("smoke")[0] < render_size("cpu")[0] < render_size("paper")[0]
-    assert render_size("cpu", scale=3) == (3 * render_size("cpu")[0],) * 2
-
-
-def test_gradient_norm_of_exact_distance_is_one_off_the_centre():
-    g = gradient_norm(sphere_sdf(32, 0.3))
-    r = np.linalg.norm(grid_points(32), axis=1).reshape((32,) * 3)
-    interior = (r > 0.15) & (r < 0.4)  # away from the kink at the centre and from the border
-    assert np.allclose(g[interior], 1.0, atol=0.02)
-
-
-def test_ray_parity_is_exact_on_a_closed_mesh_and_wrong_behind_a_hole():
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.35)
-    truth = sphere_sdf(R, 0.35) > 0
-    for axis in range(3):
-        inside = ray_parity_inside(sphere.vertices, sphere.faces, R, axis=axis)
-        assert inside.shape == (R, R, R) and inside.dtype == bool
-        # facets cut the sphere's caps: allow the few centres between a facet and the sphere
-        assert (inside != truth).sum() <= 4
-    open_faces = sphere.faces[sphere.triangles_center[:, 0] < 0.25]  # cut the cap facing +x
-    inside = ray_parity_inside(sphere.vertices, open_faces, R, axis=0)
-    assert (inside != truth).sum() > 20  # rays along +x leave through the hole
-
-
-def test_sign_comparison_on_open_mesh():
-    comp = sign_comparison(MESHES_DIR / "spot_holes.obj", R)
-    assert comp.name == "spot_holes" and comp.sdf.shape == (R, R, R)
-    assert set(comp.naive) == {"pseudonormal", "ray parity (+x)"}
-    assert (comp.sdf > 0).any()
-    assert comp.wrong("ray parity (+x)").sum() > comp.wrong("pseudonormal").sum()
-
-
-def test_stage_meshes_keeps_a_cell_for_fields_without_surface():
-    meshes = stage_meshes(sphere_stages(3), smooth="none")
-    assert [len(m.faces) > 0 for m in meshes] == [True, True, False]
-    assert meshes[2].metadata["empty"]
-
-
-def test_compose_scene_stands_rows_on_one_floor_inside_the_unit_cube():
-    box = trimesh.creation.box(extents=(0.5, 0.8, 0.4))
-    box.apply_translation([0.1, 0.2, 0.0])  # off-centre and above the ground: must be moved
-    empty = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
-    scene = compose_scene([[box, box.copy()], [box.copy(), empty]], colors=[(1, 0, 0), (0, 0, 1)],
-                          scales=[1.0, 0.5])
-    (back, _), (front, _), (floor, floor_color) = scene.layers
-    assert len(back.split(only_watertight=False)) == 2 and len(front.split(only_watertight=False)) == 1
-    for mesh in (back, front, floor):
-        assert np.all(np.abs(mesh.bounds) <= 0.5 + 1e-9)
-    top = floor.bounds[1, 1]
-    assert back.bounds[0, 1] == pytest.approx(top) and front.bounds[0, 1] == pytest.approx(top)
-    assert front.bounds[0, 2] > back.bounds[1, 2], "later rows stand in front (+z)"
-    height = lambda m: np.ptp(m.vertices[:, 1])  # noqa: E731
-    assert height(front) == pytest.approx(0.5 * height(back))
-    with pytest.raises(ValueError):
-        compose_scene([[box]], colors=[(1, 0, 0), (0, 1, 0)])
-
-
-# --------------------------------------------------------------------------- figures
+# --------------------------------------------------------------------------- geometry diagnostics
+# (what the Sec. 3 figures show; they test paper_repro.geometry)
 def test_field_slices_panels():
     fig = field_slices([sphere_sdf(R), -sphere_sdf(R), sphere_sdf(R, 0.1)], ["a", "b", "c"], axis=0)
     assert isinstance(fig, Figure) and len(image_axes(fig)) == 3
@@ -237,30 +158,71 @@ def test_image_strip_figures_panels():
 
 
 def test_strip_figures_crop_renders_to_a_common_box():
-    renders = [image(64, 64, seed=i) for i in range(3)] + [figures._placeholder((64, 64))]
+    renders = [image(64, 64, seed=i) for i in range(3)] + [placeholder_image((64, 64))]
     fig = interpolation_figure(renders)
     shapes = {ax.images[0].get_array().shape for ax in image_axes(fig)}
     assert len(shapes) == 1 and next(iter(shapes))[0] < 64, "one common, smaller box"
 
 
-# --------------------------------------------------------------------------- renders
-@pytest.mark.render
-@needs_gl
-def test_render_stages_renders_and_marks_empty_samples():
-    images = render_stages(sphere_stages(3), size=(48, 56), smooth="none")
-    assert len(images) == 3 and all(im.shape == (48, 56, 3) and im.dtype == np.uint8 for im in images)
-    assert (images[0] < 245).any(axis=2).mean() > 0.02  # the sphere is drawn
-    assert not (images[2] == 255).any(), "no surface: the placeholder, not a blank cell"
 
 
-@pytest.mark.render
-@needs_gl
-def test_render_scene_composites_layers_by_depth():
-    box = trimesh.creation.box(extents=(0.6, 0.6, 0.6))
-    scene = compose_scene([[box, box.copy()]], colors=[SCENE_COLORS["chair"]])
-    full = render_scene(scene, size=(96, 96), crop=False)
-    cropped = render_scene(scene, size=(96, 96))
-    assert full.shape == (96, 96, 3) and cropped.shape[0] < 96
-    blue = (full[..., 2].astype(int) - full[..., 0] > 30).mean()  # chair colour: blue-grey
-    floor = (np.abs(full.astype(int) - [224, 222, 214]).max(axis=2) < 40).mean()
-    assert blue > 0.02 and floor > 0.02, (blue, floor)
+# --------------------------------------------------------------------------- layout
+def test_collage_and_strip_layout():
+    images = [np.full((20, 30, 3), 40 * i, np.uint8) for i in range(5)]
+    fig = collage(images, ncols=3, row_labels=["ours", "3D-GAN"], col_labels=["a", "b", "c"])
+    assert len(fig.axes) == 6
+    assert fig.axes[0].get_ylabel() == "ours" and fig.axes[2].get_title() == "c"
+    assert len(collage([images[:2], images[2:4]]).axes) == 4
+    fig = strip(images, labels=[f"t={t:.2f}" for t in np.linspace(0, 1, 5)])
+    assert len(fig.axes) == 5 and fig.axes[-1].get_xlabel() == "t=1.00"
+    with pytest.raises(ValueError, match="labels"):
+        strip(images, labels=["x"])
+
+
+# --------------------------------------------------------------------------- no pyplot state
+def every_figure(tmp_path) -> list[Figure]:
+    """One of each figure function's figures, on the small inputs above."""
+    write_log(tmp_path / "log.csv", 30, l1=True)
+    sdf = sphere_sdf(R)
+    low, high = split(sphere_sdf(R) / 0.25, 2)
+    renders = [image(64, 64, seed=i) for i in range(4)]
+    stored = json.loads(results_path("cpu", RESULTS_DIR).read_text())  # the committed evaluation
+    return [
+        field_slices([sdf, -sdf], ["a", "b"]),
+        field_slices([sdf], ["a"], symmetric=False),
+        sdf_slices_figure(sdf, {"mesh": renders[0]}),
+        eikonal_figure(sdf),
+        winding_sign_figure([SignComparison("a", sdf, {"m": sdf > 0.05})]),
+        training_curves({"chair": tmp_path / "log.csv"}),
+        collage_figure({"chair": renders[:2]}, {"chair": renders[2:]}),
+        rendered_scene_figure(renders[0], title="scene"),
+        frequency_split_figure(low, high, 0.5 * high, cutoff=2),
+        surface_comparison_figure(renders[:3]),
+        interpolation_figure(renders),
+        arithmetic_figure(renders),
+        evaluation_spectra_figure(stored),
+        evaluation_metrics_figure(stored),
+        collage(renders, ncols=2),
+        strip(renders, ["1", "2", "3", "4"]),
+    ]
+
+
+def test_no_figure_is_left_open_in_pyplot(tmp_path):
+    """Every figure is a plain Figure that pyplot does not hold, so none needs closing."""
+    import matplotlib.pyplot as plt
+
+    figs = every_figure(tmp_path)
+    assert all(isinstance(fig, Figure) and fig.canvas.manager is None for fig in figs)
+    assert plt.get_fignums() == []
+
+
+def test_save_figure_closes_a_pyplot_figure(tmp_path, monkeypatch):
+    """A figure a caller made through pyplot is released by save_figure, as its docstring says."""
+    import matplotlib.pyplot as plt
+
+    monkeypatch.setenv("PAPER_REPRO_FIGURES", str(tmp_path))
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [1, 0])
+    assert plt.get_fignums() != []
+    save_figure(fig, "sec3_pyplot")
+    assert plt.get_fignums() == [] and (tmp_path / "sec3_pyplot.png").is_file()

@@ -1,4 +1,5 @@
-"""Tests of paper_repro.geometry: meshes -> normalized cube -> signed distance fields (Eq. 1).
+"""Tests of paper_repro.geometry (mesh_io, winding, clip, sdf, scaling): meshes -> normalized cube
+-> signed distance fields (Eq. 1).
 
 Analytic shapes (sphere, box, torus) check distances and signs; soups of overlapping boxes
 check that hidden faces are clipped, against the exact SDF of the union of the boxes; the real
@@ -17,6 +18,9 @@ import trimesh
 from skimage.measure import marching_cubes
 
 from paper_repro import geometry as geo
+from paper_repro.geometry.clip import _clip
+from paper_repro.geometry.soup import _Soup
+from paper_repro.geometry.triangles import _distance_to
 from paper_repro.grid import cell_centres, grid_origin, grid_points, voxel_size
 from paper_repro.paths import MESHES_DIR
 
@@ -307,7 +311,7 @@ def test_open_soup_with_hidden_faces():
     sampled, not propagated; the hidden faces are still all dropped."""
     v, f = boxes_soup(SOUP_BOXES)
     open_f = np.delete(f, len(f) - 2, axis=0)
-    assert not geo._Soup(v, open_f).closed
+    assert not _Soup(v, open_f).closed
     ours = geo.mesh_to_sdf(v, open_f, 24).ravel()
     assert np.abs(ours - union_of_boxes_sdf(SOUP_BOXES, grid_points(24))).max() < 1e-5
 
@@ -364,13 +368,13 @@ def test_counter_shells_local_and_global_clipping_agree(testdata):
     assert np.all(np.abs(ours) >= d - 1e-6) and 0 < len(changed) < 100
     some = np.r_[changed, np.random.default_rng(0).choice(len(p), 3000, replace=False)]
     assert np.all((ours[some] > 0) == (igl.winding_number(v, f, p[some]) > 0.5))
-    soup = geo._Soup(*geo.validate_mesh(v, f))
+    soup = _Soup(*geo.validate_mesh(v, f))
     x = p[changed, None]
     gap = np.linalg.norm(np.maximum(np.maximum(soup.lo[None] - x, x - soup.hi[None]), 0), axis=2)
     # Every face that could hold a boundary point nearer than ours: the whole clip finds it.
     near = (gap < np.abs(ours[changed])[:, None] + 1e-4).any(axis=0)
-    pieces = geo._clip(soup, voxel_size(r) / 16, near)
-    whole = geo._distance_to(p[changed], pieces)
+    pieces = _clip(soup, voxel_size(r) / 16, near)
+    whole = _distance_to(p[changed], pieces)
     assert np.abs(np.abs(ours[changed]) - whole).max() < 1e-6
 
 

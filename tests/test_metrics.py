@@ -7,8 +7,11 @@ import pytest
 import torch
 import trimesh
 
+from conftest import sphere_sdf
 from paper_repro import metrics as M
 from paper_repro.grid import grid_points
+from paper_repro.mesh import field_to_mesh
+from paper_repro.metrics import chamfer, sets
 
 
 def _lattice(n_side: int = 3, spacing: float = 1.0) -> np.ndarray:
@@ -94,7 +97,7 @@ def test_chamfer_batched_matches_single(monkeypatch):
     assert batched.shape == (5,)
     np.testing.assert_allclose(batched, [M.chamfer_distance(a, b) for a, b in zip(x, y)],
                                rtol=1e-10)
-    monkeypatch.setattr(M, "_BLOCK_ENTRIES", 2 * 40 * 30)  # blocks of two pairs
+    monkeypatch.setattr(chamfer, "_BLOCK_ENTRIES", 2 * 40 * 30)  # blocks of two pairs
     np.testing.assert_allclose(M.chamfer_distance(x, y), batched, rtol=1e-12)
 
 
@@ -217,6 +220,40 @@ def test_point_set_metrics_consistent():
     assert out["distances"].ref_ref.shape == (7, 7)
 
 
+# ---- novelty ----------------------------------------------------------------------------
+
+
+def test_novelty_of_training_shapes_is_zero_and_grows_with_a_shift():
+    # Training shapes: lattices 10 apart, so a copy's nearest training shape is its original.
+    training = np.stack([_lattice() + [10.0 * k, 0.0, 0.0] for k in range(4)])
+    distance, index = M.nearest_training_chamfer(training, training)
+    np.testing.assert_array_equal(distance, 0.0)
+    np.testing.assert_array_equal(index, np.arange(4))
+    shifts = [0.01, 0.03, 0.1]
+    moved = [M.nearest_training_chamfer(training[[2]] + [0.0, s, 0.0], training) for s in shifts]
+    d = np.array([dist[0] for dist, _ in moved])
+    assert all(idx[0] == 2 for _, idx in moved)
+    np.testing.assert_allclose(d, 2 * np.square(shifts), rtol=1e-6)  # as a shifted lattice by hand
+    assert np.all(np.diff(d) > 0)
+
+
+def test_novelty_on_surface_points_and_as_the_chamfer_matrix():
+    spheres = [trimesh.creation.icosphere(subdivisions=3, radius=r) for r in (0.2, 0.3, 0.4)]
+    training = M.sample_surface_points_batch(spheres, n=512, seed=0)
+    # Another sampling of the same surfaces: near, not at, zero; nearest is the same sphere.
+    resampled = M.sample_surface_points_batch(spheres, n=512, seed=1)
+    floor, index = M.nearest_training_chamfer(resampled, training)
+    np.testing.assert_array_equal(index, [0, 1, 2])
+    grown = [M.nearest_training_chamfer(resampled[[1]] + [s, 0.0, 0.0], training)[0][0] for s in (0.02, 0.05)]
+    assert floor[1] < grown[0] < grown[1]
+    # It is the row minimum of the pairwise matrix, whatever the backend.
+    np.testing.assert_allclose(floor, M.pairwise_chamfer(resampled, training).min(axis=1), rtol=1e-12)
+    torch_d, _ = M.nearest_training_chamfer(resampled, training, backend="torch")
+    np.testing.assert_allclose(torch_d, floor, rtol=1e-4)
+    with pytest.raises(ValueError):
+        M.nearest_training_chamfer(resampled, training[:0])
+
+
 # ---- bootstrap --------------------------------------------------------------------------
 
 
@@ -232,6 +269,22 @@ def test_bootstrap_ci_of_a_mean():
     assert large == M.bootstrap_ci(values, n_boot=500)  # seeded
     with pytest.raises(ValueError):
         M.bootstrap_ci(lambda i: 0.0)
+
+
+def test_centred_intervals_sit_on_the_estimate_and_respect_bounds():
+    rng = np.random.default_rng(10)
+    values = rng.exponential(1.0, size=60)
+    ci = M.per_sample_interval(values, n_boot=300, seed=0)
+    assert ci["estimate"] == pytest.approx(values.mean()) and ci["n"] == 60 and "n_reference" not in ci
+    assert ci["low"] < ci["estimate"] < ci["high"]
+    median = M.per_sample_interval(np.append(values, np.nan), n_boot=300, seed=0, reduce=np.median)
+    assert median["estimate"] == pytest.approx(np.median(values)) and median["n"] == 60  # NaN left out
+    # A shift past a bound is clipped to it; the ends never cross the estimate.
+    out = M.centred_interval(0.95, 0.9, 1.0, 0.02, median=0.9, sizes=(10, 12), bounds=(0.0, 1.0))
+    assert out == {"estimate": 0.95, "low": 0.95, "high": 1.0, "std": 0.02, "n": 10, "n_reference": 12}
+    assert M.per_sample_interval(np.ones(8), n_boot=50, seed=0)["low"] == 1.0
+    assert M.per_sample_interval([np.nan], n_boot=50, seed=0) is None
+    assert M.centred_bootstrap_interval(lambda i: np.nan, (5,), n_boot=50, seed=0) is None
 
 
 def test_bootstrap_point_set_metrics():
@@ -260,7 +313,7 @@ def test_bootstrap_one_nna_ignores_duplicates():
     x = _clouds(rng, 8)
     d = M.point_set_distances(x, x.copy())
     idx = np.repeat(np.arange(8), 2)
-    nna = M._one_nna(d.gen_ref, d.gen_gen, d.ref_ref, idx, idx)
+    nna = sets._one_nna(d.gen_ref, d.gen_gen, d.ref_ref, idx, idx)
     assert nna["accuracy"] == 0.0
     # I.i.d. sets: replicates stay near 1 / 2 instead of drifting up with the duplicates.
     d = M.point_set_distances(_clouds(rng, 20), _clouds(rng, 20))
@@ -310,6 +363,28 @@ def test_eikonal_error_sphere():
 # ---- mesh quality -----------------------------------------------------------------------
 
 
+def test_largest_piece_share_is_the_area_ratio():
+    big = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    small = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
+    small.apply_translation([5.0, 0.0, 0.0])
+    two = trimesh.util.concatenate([big, small])
+    share = M.largest_piece_share(two)
+    assert share == pytest.approx(big.area / (big.area + small.area), rel=1e-12)
+    assert share == pytest.approx(0.8, rel=1e-12)  # same tessellation: area ratio 1 : 1/4
+    assert M.largest_piece_share((two.vertices, two.faces)) == pytest.approx(share)
+    assert M.largest_piece_share(big) == 1.0
+    assert M.largest_piece_share((np.zeros((0, 3)), np.zeros((0, 3), dtype=int))) == 0.0  # rule: empty -> 0
+
+
+def test_largest_piece_share_of_extracted_spheres():
+    # Two spheres of radii 0.2 and 0.1 far apart, through marching cubes: share ~ 0.2^2 / (0.2^2 + 0.1^2).
+    r = 48
+    sdf = np.maximum(sphere_sdf(r, 0.2, (-0.25, 0.0, 0.0)), sphere_sdf(r, 0.1, (0.3, 0.0, 0.0)))
+    mesh = field_to_mesh(sdf, components="all")
+    assert M.largest_piece_share(mesh) == pytest.approx(0.8, abs=0.02)
+    assert M.largest_piece_share(field_to_mesh(sphere_sdf(r, 0.2))) == 1.0
+
+
 def test_mesh_quality():
     sphere = trimesh.creation.icosphere(subdivisions=2)
     a = trimesh.creation.box()
@@ -325,3 +400,4 @@ def test_mesh_quality():
     assert q["watertight_fraction"] == 0.5
     assert q["mean_components"] == pytest.approx(1.0)
     assert q["single_component_fraction"] == 0.5 and q["empty_fraction"] == 0.25
+    np.testing.assert_allclose(q["largest_piece_share"], [1.0, 0.5, 1.0, 0.0])

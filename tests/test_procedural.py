@@ -11,7 +11,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from paper_repro.data import procedural
-from paper_repro.data.procedural import CATEGORIES, GENERATORS, VARIANTS, make_shape
+from paper_repro.config import CATEGORIES
+from paper_repro.data.procedural import GENERATORS, VARIANTS, make_shape
 
 N_VARIETY = 30
 
@@ -142,6 +143,41 @@ def test_shapes_carry_thin_parts_of_one_to_three_voxels_at_64(shapes, category):
 
 
 def test_shape_rng_is_stable():
-    # The hash of the triple, not Python's salted hash(): pinned so a change is deliberate.
-    assert procedural.shape_rng("chair", 0, 0).integers(1 << 30) == procedural.shape_rng("chair", 0, 0).integers(1 << 30)
-    assert procedural.shape_rng("chair", 0, 0).random() != procedural.shape_rng("table", 0, 0).random()
+    # The SHA-256 of the triple, not Python's salted hash(): the first draws are pinned, so a
+    # change of the seeding (which would change every procedural dataset) is deliberate.
+    assert procedural.shape_rng("chair", 0, 0).integers(1 << 30) == 521282536
+    assert procedural.shape_rng("table", 3, 1).integers(1 << 30) == 870672207
+    assert procedural.shape_rng("car", 5, 7).random() == 0.5955015489041041
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+@pytest.mark.parametrize("resolution", [32, 64])
+def test_shapes_made_for_a_resolution_have_parts_the_grid_holds(category, resolution):
+    # Same draws and layout as the nominal shape; only thicknesses grow, to >= MIN_PART_VOXELS.
+    voxel = 1.0 / resolution / 0.9  # one voxel as a fraction of the longest side (padding 0.05)
+    for i in range(10):
+        nominal, made = make_shape(category, i), make_shape(category, i, resolution=resolution)
+        assert made.variant == nominal.variant and made.params["parts"] == nominal.params["parts"]
+        assert made.params["made_for_resolution"] == resolution and nominal.params["made_for_resolution"] is None
+        size = made.params["size"]
+        # params are stored rounded to 5 significant digits
+        assert made.params["thin"] >= procedural.MIN_PART_VOXELS * voxel * size * (1 - 1e-4)
+        assert made.params["thin"] == pytest.approx(max(nominal.params["thin"], procedural.min_thickness(resolution) * size), rel=1e-4)
+        # Every part that could float free is at least ~MIN_PART_VOXELS thick (0.85 of it:
+        # round parts are polygons inscribed in their circle). Parts inside others are exempt.
+        asm, _, _ = BUILDERS[category](procedural.shape_rng(category, i, 0), procedural.min_thickness(resolution))
+        for (v, f), name in zip(asm.parts, asm.names):
+            if name.rsplit("_", 1)[0] not in EMBEDDED and name not in EMBEDDED:
+                t = _component_thickness(v, f).min() / size / voxel
+                assert t >= 0.85 * procedural.MIN_PART_VOXELS, (category, i, name, t)
+
+
+#: Parts that lie inside or against a larger part (a grid cannot lose them as a separate piece).
+EMBEDDED = {"caster_stem", "disc", "hub", "spoke", "bed_floor", "upper_body", "front_body", "tyre", "spare_cover", "mirror", "axle", "floor",
+            "bed_wall", "tailgate", "wing_strut"}  # the last four: attached along their length, or short
+BUILDERS = procedural.BUILDERS
+
+
+def test_min_thickness():
+    assert procedural.min_thickness(None) == 0.0
+    assert procedural.min_thickness(32) == pytest.approx(2 * procedural.min_thickness(64))

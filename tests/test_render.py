@@ -1,4 +1,5 @@
-"""Offscreen renders checked by coverage, position and depth, never pixel by pixel.
+"""Offscreen GL (:mod:`paper_repro.render.gl`): renders checked by coverage, position and
+depth, never pixel by pixel.
 
 Rendering tests are skipped, with the reason, where no offscreen GL context can be made.
 """
@@ -14,7 +15,7 @@ import trimesh
 
 from conftest import GL_REASON, needs_gl
 from paper_repro import render
-from paper_repro.render import VIEWS, Renderer, collage, render_mesh, select_platform, strip
+from paper_repro.render import VIEWS, Renderer, gl, render_mesh, select_platform
 
 
 H, W = 128, 160  # not square: catches width/height mix-ups
@@ -100,21 +101,9 @@ def test_platform_is_fixed_once():
         select_platform(other)
 
 
-def test_collage_and_strip_layout():
-    images = [np.full((20, 30, 3), 40 * i, np.uint8) for i in range(5)]
-    fig = collage(images, ncols=3, row_labels=["ours", "3D-GAN"], col_labels=["a", "b", "c"])
-    assert len(fig.axes) == 6
-    assert fig.axes[0].get_ylabel() == "ours" and fig.axes[2].get_title() == "c"
-    assert len(collage([images[:2], images[2:4]]).axes) == 4
-    fig = strip(images, labels=[f"t={t:.2f}" for t in np.linspace(0, 1, 5)])
-    assert len(fig.axes) == 5 and fig.axes[-1].get_xlabel() == "t=1.00"
-    with pytest.raises(ValueError, match="labels"):
-        strip(images, labels=["x"])
-
-
 def test_missing_gl_library_says_what_to_install(monkeypatch):
     name = select_platform()
-    monkeypatch.setattr(render.ctypes.util, "find_library", lambda lib: None)
+    monkeypatch.setattr(gl.ctypes.util, "find_library", lambda lib: None)
     with pytest.raises(render.RenderUnavailableError, match="apt-get install") as err:
         Renderer(size=(8, 8))
     assert name in str(err.value).lower()

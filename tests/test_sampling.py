@@ -9,7 +9,7 @@ import pytest
 import torch
 from torch import nn
 
-from paper_repro.checkpoint import FORMAT_VERSION, WEIGHTS_FORMAT, save_checkpoint
+from paper_repro.training import FORMAT_VERSION, WEIGHTS_FORMAT, save_checkpoint
 from paper_repro.paths import WEIGHTS_NAME
 from paper_repro.cli import main as cli_main
 from paper_repro.config import load_profile, profile_to_dict
@@ -24,6 +24,7 @@ from paper_repro.sampling import (
     latent_arithmetic,
     resolve_checkpoints,
     symmetrize,
+    write_samples,
 )
 from paper_repro.spectral import lowpass
 
@@ -226,3 +227,24 @@ def test_command_line(category_dir, tmp_path):
     assert cli_main(["sample", "--model", "voxel", "--checkpoint", str(category_dir), "--n", "2",
                      "--out", str(voxel_out), "--formats", "obj", "--quiet", "--device", "cpu"]) == 0
     assert json.loads((voxel_out / "samples.json").read_text())["symmetry"] == "none"
+
+
+def test_cli_spells_the_settings_of_the_library():
+    from paper_repro import mesh, sampling
+    from paper_repro.cli import sample as sample_cli
+
+    assert sample_cli.SYMMETRY_MODES == sampling.SYMMETRY_MODES
+    assert sample_cli.MESH_FORMATS == mesh.MESH_FORMATS
+    assert sample_cli.MESHABLE_STAGES == sampling.MESHABLE_STAGES
+
+
+def test_write_samples_checks_settings_before_writing(tmp_path):
+    s = sampler()
+    for kwargs, message in (({"view": "bogus"}, "unknown view"), ({"size": (0, 64)}, "image size"),
+                            ({"formats": ("obj", "fbx")}, "unknown output format 'fbx'"),
+                            ({"stages": ("detail",)}, "cannot be meshed")):
+        with pytest.raises(ValueError, match=message):
+            write_samples(s, s.sample_z(2, 0), tmp_path / "out", progress=False, **kwargs)
+    with pytest.raises(ValueError, match=r"z must be \(B, 16\)"):
+        write_samples(s, torch.zeros(2, 3), tmp_path / "out", formats=("obj",), progress=False)
+    assert not (tmp_path / "out").exists()

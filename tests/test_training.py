@@ -23,7 +23,7 @@ from torch import nn
 
 from conftest import random_spheres
 from paper_repro import training
-from paper_repro.checkpoint import load_checkpoint, state_fingerprint
+from paper_repro.training import load_checkpoint, state_fingerprint
 from paper_repro.paths import CHECKPOINT_NAME
 from paper_repro.config import ConfigError, load_profile, profile_to_dict
 from paper_repro.models import build_models
@@ -320,7 +320,7 @@ def test_cli_arguments_reach_train(monkeypatch, tmp_path):
 def test_cli_trains_on_a_built_dataset(tmp_path):
     """``paper-repro train`` end to end: builds the smoke dataset, trains, records its hash."""
     from paper_repro.cli import main
-    from paper_repro.data.build import ensure_dataset, load_manifest
+    from paper_repro.data import ensure_dataset, load_manifest
 
     data_root, out = tmp_path / "data", tmp_path / "run"
     dataset = ensure_dataset(SMOKE, ["chair"], root=data_root, workers=1, progress=False)
@@ -366,3 +366,26 @@ def test_two_process_torchrun_run_agrees_across_ranks(tmp_path, fields):
     rows = read_log(out / "log.csv")
     assert [r["step"] for r in rows] == [str(i) for i in range(1, 7)]  # rank 0 alone logs
     assert {r["d_skipped"] for r in rows} == {"0", "1"}
+
+
+# --------------------------------------------------------------------------- devices, command line
+def test_resolve_device():
+    from paper_repro.training import DeviceError, resolve_device
+
+    auto = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    assert resolve_device(None) == resolve_device("auto") == auto
+    assert resolve_device("cpu") == resolve_device(torch.device("cpu")) == torch.device("cpu")
+    with pytest.raises(DeviceError, match="unknown device 'gpu'"):
+        resolve_device("gpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(DeviceError, match="CUDA is not available"):
+            resolve_device("cuda:0")
+    else:
+        with pytest.raises(DeviceError, match="CUDA device"):
+            resolve_device(f"cuda:{torch.cuda.device_count()}")
+
+
+def test_cli_spells_the_kinds_of_the_library():
+    from paper_repro.cli import train as train_cli
+
+    assert train_cli.KINDS == tuple(KINDS)

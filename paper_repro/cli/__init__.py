@@ -14,6 +14,7 @@ environment (``OSError``: disk full, permission) prints one line and exits with 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from ..errors import ReproError
@@ -25,11 +26,18 @@ __all__ = ["COMMANDS", "main"]
 COMMANDS = {"sdf": sdf, "data": data, "train": train, "sample": sample, "evaluate": evaluate}
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument error is one line naming the argument (argparse would print the usage too)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The whole ``paper-repro`` parser, one sub-parser per command."""
-    parser = argparse.ArgumentParser(prog="paper-repro", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="paper-repro", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, module in COMMANDS.items():
         cmd = sub.add_parser(name, help=module.HELP, description=module.HELP)
         cmd.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
@@ -40,8 +48,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``paper-repro``; returns the exit status."""
+    if hasattr(signal, "SIGXFSZ"):  # a file-size limit becomes an OSError (EFBIG), not a kill
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     parser = build_parser()
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    except SystemExit as exc:  # --help, or a bad argument (already reported in one line)
+        return int(exc.code or 0)
     if args.command is None:
         parser.print_help()
         return 2

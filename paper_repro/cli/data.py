@@ -1,19 +1,98 @@
-"""``paper-repro data``. (Transitional: the parser moves here from paper_repro.data.build.)"""
+"""``paper-repro data``: build an SDF dataset (procedural shapes, ShapeNet, or your own meshes).
+
+With no arguments it builds what the ``cpu`` profile trains on (the three procedural classes
+at the profile's resolution and count) and says so. Examples::
+
+    paper-repro data                                   # the cpu profile's dataset
+    paper-repro data --profile paper                   # 64^3, 2048 shapes per class
+    paper-repro data --source shapenet --shapenet-root ~/ShapeNetCore.v2 --resolution 64
+    paper-repro data --source meshes --meshes ~/my_chairs --class my_chairs --resolution 32
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
-HELP = "build an SDF dataset from procedural shapes, ShapeNet or a folder of meshes"
+from .args import class_list, class_name
+
+HELP = "build an SDF dataset from procedural shapes, ShapeNet or a folder of your own meshes"
+
+#: The profile a bare ``paper-repro data`` builds for.
+DEFAULT_PROFILE = "cpu"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..data import build as impl
-
-    impl.add_arguments(parser)
+    parser.add_argument("--profile", default=None,
+                        help=f"take defaults (resolution, count, padding, seed, split) from a profile: smoke, cpu, "
+                             f"paper or a YAML path (default: {DEFAULT_PROFILE})")
+    parser.add_argument("--source", choices=("procedural", "shapenet", "meshes"), default=None,
+                        help="shape source (default: the profile's, procedural)")
+    parser.add_argument("--classes", type=class_list, default=None,
+                        help="comma-separated classes (default: chair,table,car; --source meshes: --class)")
+    parser.add_argument("--class", dest="category", type=class_name, default=None,
+                        help="one class (with --source meshes: the name you give your class)")
+    parser.add_argument("--meshes", type=Path, default=None,
+                        help="--source meshes: folder searched recursively for mesh files (read by content)")
+    parser.add_argument("--shapenet-root", type=Path, default=None,
+                        help="ShapeNetCore v1/v2 tree (default: $PAPER_REPRO_SHAPENET)")
+    parser.add_argument("--resolution", type=int, default=None, help="grid resolution R, 8..512 (default: profile's)")
+    parser.add_argument("--count", type=int, default=None,
+                        help="shapes per class (procedural default: profile's; files: all)")
+    parser.add_argument("--out", type=Path, default=None, help="dataset folder (default: data/<source>/r<R>)")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores; 1: in-process)")
+    parser.add_argument("--shard", default="0/1", help="build every n-th shape starting at i, as 'i/n' (default 0/1)")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the procedural shapes and of the split")
+    parser.add_argument("--padding", type=float, default=None, help="normalize_mesh padding, in [0, 0.45)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace a class folder that holds a dataset of other parameters")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..data import build as impl
+    """Exit status 0 when every shape of this shard is done (bad meshes skipped and reported);
+    1 when shapes are left to do (a killed worker, a full disk: rerun to resume) or none was
+    built; 2 for bad arguments (raised as errors, printed by :mod:`paper_repro.cli`)."""
+    from .. import paths
+    from ..config import CATEGORIES, load_profile
+    from ..data.build import DatasetError, build_dataset
 
-    return impl.run_cli(args)
+    profile_name = args.profile or DEFAULT_PROFILE
+    data = load_profile(profile_name).data
+    source = args.source or data.source
+    if args.category and args.classes:
+        raise DatasetError("give --class or --classes, not both")
+    classes = ([args.category] if args.category else
+               args.classes if args.classes else
+               [] if source == "meshes" else list(CATEGORIES))
+    if source == "meshes" and not classes:
+        raise DatasetError("--source meshes needs --class NAME (the name of your class)")
+    if source == "meshes" and args.meshes is None:
+        raise DatasetError("--source meshes needs --meshes DIR (the folder of your meshes)")
+    resolution = data.resolution if args.resolution is None else args.resolution
+    count = args.count if args.count is not None else (data.count if source == "procedural" else None)
+    out = args.out or paths.dataset_dir(source, resolution)
+    root = args.meshes if source == "meshes" else (args.shapenet_root or paths.shapenet_root())
+    if args.profile is None and args.resolution is None:
+        print(f"paper-repro data: building the {profile_name} profile's dataset ({source}, {resolution}^3"
+              + (f", {count} shapes per class" if count else "") + f") into {out}", file=sys.stderr)
+    report = build_dataset(
+        source, classes, resolution, count, out, workers=args.workers, shard=args.shard,
+        seed=data.seed if args.seed is None else args.seed,
+        padding=data.padding if args.padding is None else args.padding,
+        root=root, split=data.split, truncation=data.truncation, overwrite=args.overwrite,
+        progress=not args.no_progress,
+    )
+    for c in report.classes.values():
+        state = "merged" if c.merged else f"{c.pending} shapes pending (other shards or a rerun)"
+        print(f"{c.category}: shard {args.shard}: {c.ok} ok ({c.built} built now, {c.reused} reused), "
+              f"{c.skipped} skipped, {c.failed} failed; class {state}")
+    print(f"{report.out_dir} in {report.seconds:.1f} s")
+    failed = sum(c.failed for c in report.classes.values())
+    if failed:
+        print(f"paper-repro data: {failed} shapes could not be built for a fault of the environment (see above); "
+              "rerun the same command to resume", file=sys.stderr)
+        return 1
+    in_shard = sum(c.in_shard for c in report.classes.values())
+    return 0 if report.ok > 0 or in_shard == 0 else 1

@@ -1,19 +1,109 @@
-"""``paper-repro sample``. (Transitional: the parser moves here from paper_repro.sampling.)"""
+"""``paper-repro sample --class chair [--checkpoint DIR] --n 16 --out DIR ...``.
+
+A thin wrapper over :class:`paper_repro.sampling.Sampler` (or ``VoxelSampler``) and
+:func:`paper_repro.sampling.write_samples`. Every argument is checked before a checkpoint is
+loaded or a file written (counts, image size, view, formats, ``--out``, ``--device``); a
+missing, truncated or wrong checkpoint is a one-line error (exit status 2, see
+:mod:`paper_repro.cli`), and no partial output is left.
+"""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+from typing import Callable, Sequence
+
+from .args import CLASS_HELP, class_name
 
 HELP = "sample shapes from trained models: fields, meshes, PNGs"
 
+# Spelled here so that building the parser imports no torch (tests pin them to the library's):
+SYMMETRY_MODES = ("average", "copy", "none")  # paper_repro.sampling.SYMMETRY_MODES
+MESH_FORMATS = ("obj", "ply", "stl", "glb")  # paper_repro.mesh.MESH_FORMATS
+MESHABLE_STAGES = ("raw", "low", "final")  # paper_repro.sampling.MESHABLE_STAGES
+
+
+def _csv(choices: Sequence[str]) -> Callable[[str], list[str]]:
+    def parse(text: str) -> list[str]:
+        items = [t.strip().lower() for t in text.split(",") if t.strip()]
+        bad = [t for t in items if t not in choices]
+        if bad or not items:
+            raise argparse.ArgumentTypeError(f"expected a comma-separated subset of {', '.join(choices)}, got {text!r}")
+        return items
+
+    return parse
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from .. import sampling as impl
-
-    impl.add_arguments(parser)
+    """Options of ``paper-repro sample``."""
+    parser.add_argument("--class", dest="category", type=class_name, default="chair", help=CLASS_HELP)
+    parser.add_argument("--model", choices=("sdf", "voxel"), default="sdf",
+                        help="our LFG+HFG (sdf) or the voxel 3D-GAN baseline")
+    parser.add_argument("--profile", default="cpu",
+                        help="whose shipped checkpoints to use when --checkpoint is not given (default: cpu)")
+    parser.add_argument("--checkpoint", type=Path, help="category folder holding lfg/, hfg/ (and voxel/)")
+    parser.add_argument("--lfg", type=Path, help="LFG (or, with --model voxel, baseline) run folder or file")
+    parser.add_argument("--hfg", type=Path, help="HFG run folder or file")
+    parser.add_argument("--no-hfg", action="store_true", help="LFG only: final = lowpass(LFG(z))")
+    parser.add_argument("--n", type=int, default=16, help="number of shapes")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the latent vectors")
+    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto (cuda when present)")
+    parser.add_argument("--symmetry", choices=SYMMETRY_MODES, default=None,
+                        help="mirror symmetry about x = 0 (default: average; none for the voxel baseline)")
+    parser.add_argument("--out", type=Path, help="output folder (default build/samples/<profile>/<class>/<model>)")
+    parser.add_argument("--save-fields", action="store_true", help="also write every stage's field as .npy")
+    parser.add_argument("--formats", type=_csv(("png", *MESH_FORMATS)), default=["obj", "png"],
+                        help="comma-separated: png and mesh formats obj, ply, stl, glb (default obj,png)")
+    parser.add_argument("--stages", type=_csv(MESHABLE_STAGES), default=["final"],
+                        help="which stages to mesh and render (default final)")
+    parser.add_argument("--view", default="three_quarter", help="camera preset of paper_repro.render.VIEWS")
+    parser.add_argument("--size", type=int, default=512, help="image side in pixels")
+    parser.add_argument("--smooth-steps", type=int, default=5, help="Taubin smoothing iterations (0: none)")
+    parser.add_argument("--largest-component", action="store_true", help="drop all but the largest piece")
+    parser.add_argument("--gl", choices=("osmesa", "egl"), default=None,
+                        help="offscreen GL backend (default $PAPER_REPRO_GL or osmesa)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import sampling as impl
+    """``paper-repro sample``: check every argument, load the generators, write the samples."""
+    from ..locks import check_writable
+    from ..paths import samples_dir
+    from ..sampling import (
+        Sampler,
+        VoxelSampler,
+        check_at_least,
+        check_outputs,
+        resolve_checkpoints,
+        write_samples,
+    )
+    from ..training import resolve_device
 
-    return impl.run_cli(args)
+    for flag, value, least in (("--n", args.n, 1), ("--batch-size", args.batch_size, 1), ("--size", args.size, 1),
+                               ("--smooth-steps", args.smooth_steps, 0)):
+        check_at_least(flag, value, least)
+    size = (args.size, args.size)
+    check_outputs(args.formats, args.stages, args.view, size)
+    out = args.out or samples_dir(args.profile, args.category, args.model)
+    check_writable(out, "--out")
+    device = resolve_device(args.device)
+    paths = resolve_checkpoints(args.category, profile=args.profile, checkpoint=args.checkpoint, lfg=args.lfg,
+                                hfg=args.hfg, model=args.model, use_hfg=not args.no_hfg)
+    if args.model == "voxel":
+        sampler = VoxelSampler.from_checkpoint(paths["voxel"], device=device, symmetry=args.symmetry or "none",
+                                               batch_size=args.batch_size)
+    else:
+        sampler = Sampler.from_checkpoints(paths["lfg"], paths["hfg"], device=device,
+                                           symmetry=args.symmetry or "average", batch_size=args.batch_size)
+    manifest = write_samples(
+        sampler, sampler.sample_z(args.n, args.seed), out,
+        formats=args.formats, stages=args.stages, save_fields=args.save_fields,
+        mesh_kwargs={"smooth_steps": args.smooth_steps,
+                     "components": "largest" if args.largest_component else "all"},
+        view=args.view, size=size, backend=args.gl, progress=not args.quiet,
+        meta={"seed": args.seed, "category": args.category},
+    )
+    missing = f" ({len(manifest['empty'])} without surface)" if manifest["empty"] else ""
+    print(f"wrote {manifest['n']} samples to {out}{missing}")
+    return 0

@@ -1,19 +1,57 @@
-"""``paper-repro train``. (Transitional: the parser moves here from paper_repro.training.)"""
+"""``paper-repro train lfg|hfg|voxel --profile cpu --class chair --out DIR ...``.
+
+A thin wrapper over :func:`paper_repro.training.train`. Exit status: 0 trained (or nothing
+left to train); 1 the run could not go on: it diverged (the last good checkpoint is kept),
+or ``--out`` holds a run and neither ``--resume`` nor ``--overwrite`` was given; 2 a bad
+argument or file (unknown profile, nothing to resume, a damaged checkpoint, a missing
+dataset, a folder in use or not writable, no CUDA), reported by :mod:`paper_repro.cli`.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+from pathlib import Path
+
+from .args import CLASS_HELP, class_name
 
 HELP = "train the LFG, the HFG or the voxel 3D-GAN baseline"
 
+KINDS = ("lfg", "hfg", "voxel")  # paper_repro.training.KINDS, spelled here so --help imports no torch
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from .. import training as impl
-
-    impl.add_arguments(parser)
+    """Options of ``paper-repro train``."""
+    parser.add_argument("kind", choices=KINDS, help="which model to train")
+    parser.add_argument("--profile", default="cpu", help="profile name (smoke, cpu, paper) or YAML path")
+    parser.add_argument("--class", dest="category", default="chair", type=class_name, help=CLASS_HELP)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="run folder (default: build/runs/<profile>/<class>/<kind>)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out (its checkpoint.pt must exist)")
+    parser.add_argument("--overwrite", action="store_true", help="start afresh over an existing run in --out")
+    parser.add_argument("--steps", type=int, default=None, help="generator updates to reach (default: profile)")
+    parser.add_argument("--device", default=None, help="torch device (default: cuda when present, else cpu)")
+    parser.add_argument("--data-root", type=Path, default=None, help="root of built datasets (default: data/)")
+    parser.add_argument("--dataset-dir", type=Path, default=None, help="a built dataset folder to use as is")
+    parser.add_argument("--deterministic", action="store_true", help="torch.use_deterministic_algorithms")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import training as impl
+    """Run :func:`~paper_repro.training.train` from parsed arguments."""
+    from .. import training  # looked up at call time: tests replace training.train
 
-    return impl.run_cli(args)
+    try:
+        result = training.train(args.kind, args.profile, args.category, args.out, device=args.device,
+                                resume=args.resume, dataset_dir=args.dataset_dir, data_root=args.data_root,
+                                steps=args.steps, progress=not args.no_progress, overwrite=args.overwrite,
+                                deterministic=args.deterministic)
+    except (training.TrainingDiverged, training.RunExistsError) as exc:
+        print(f"paper-repro train: error: {exc}", file=sys.stderr)
+        return 1
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(f"{result.kind} {result.category}: step {result.step}, skip rate {result.skip_rate:.2f}, "
+              f"{result.seconds:.1f} s -> {result.checkpoint}")
+    return 0

@@ -22,7 +22,10 @@ or ``--shapenet-root`` at a copy you have.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+from ..errors import ReproError
 
 __all__ = ["SYNSETS", "MODEL_FILES", "ShapeNetError", "synset_dir", "list_models"]
 
@@ -33,7 +36,7 @@ SYNSETS = {"chair": "03001627", "table": "04379243", "car": "02958343"}
 MODEL_FILES = {"v2": Path("models") / "model_normalized.obj", "v1": Path("model.obj")}
 
 
-class ShapeNetError(FileNotFoundError):
+class ShapeNetError(ReproError, FileNotFoundError):
     """The ShapeNet root or a class's synset folder is missing, or the class is unknown."""
 
 
@@ -64,9 +67,10 @@ def synset_dir(root: str | Path, category: str) -> Path:
 def list_models(root: str | Path, category: str) -> list[tuple[str, Path]]:
     """All models of ``category`` under ``root``, sorted by model id.
 
-    A model folder counts when it holds a v2 or a v1 mesh file (v2 is preferred where both
+    A model folder counts when it holds a v2 or a v1 mesh path (v2 is preferred where both
     exist); folders without either are ignored. The mesh itself is not opened here: a broken
-    file is the dataset builder's to report.
+    file -- and a path that is no regular file (a folder named ``model.obj``, a dangling or
+    looping link) -- is the dataset builder's to report, with its reason.
 
     Returns
     -------
@@ -76,7 +80,7 @@ def list_models(root: str | Path, category: str) -> list[tuple[str, Path]]:
     models = []
     for model_dir in sorted(p for p in folder.iterdir() if p.is_dir()):
         for rel in MODEL_FILES.values():
-            if (model_dir / rel).is_file():
+            if os.path.lexists(model_dir / rel):
                 models.append((model_dir.name, model_dir / rel))
                 break
     return models

@@ -27,8 +27,9 @@ weights_only=True)`` reads (only tensors, dicts, lists, tuples, numbers, strings
 ``format_version``, ``kind``, ``generator`` (floating tensors cast to float16 by default),
 ``profile``, ``category``, ``manifest_hash``, ``git_rev``, ``step``.
 
-A truncated, foreign or wrong-shape file raises :class:`CheckpointError` naming the file and
-the reason.
+A truncated, foreign, wrong-shape or wrong-dtype file raises :class:`CheckpointError` (a
+:class:`~paper_repro.errors.ReproError`) naming the file and the reason. A write that fails
+(disk full, file-size limit) raises the ``OSError`` and leaves the previous file intact.
 """
 
 from __future__ import annotations
@@ -45,16 +46,19 @@ import numpy as np
 import torch
 from torch import nn
 
-from .config import ConfigError, Profile, profile_from_dict
-from .io import atomic_path
-from .paths import CHECKPOINT_NAME, WEIGHTS_NAME
-from .models import build_models
+from ..config import ConfigError, Profile, profile_from_dict
+from ..errors import ReproError
+from ..io import atomic_path
+from ..models import build_models
+from ..paths import CHECKPOINT_NAME, WEIGHTS_NAME
 
 __all__ = [
     "CHECKPOINT_FORMAT",
     "WEIGHTS_FORMAT",
     "FORMAT_VERSION",
+    "RESUMABLE_CHANGES",
     "CheckpointError",
+    "CheckpointNotFoundError",
     "capture_rng",
     "restore_rng",
     "save_checkpoint",
@@ -87,8 +91,12 @@ RESUMABLE_CHANGES = frozenset(
 _ZIP_MAGIC = b"PK\x03\x04"  # torch.save writes a zip archive
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(ReproError, RuntimeError):
     """A checkpoint or weights file is truncated, foreign, or does not fit the model."""
+
+
+class CheckpointNotFoundError(CheckpointError, FileNotFoundError):
+    """No checkpoint or weights file where one was named."""
 
 
 # --------------------------------------------------------------------------- RNG states
@@ -142,19 +150,57 @@ def save_checkpoint(path: str | os.PathLike, payload: Mapping[str, Any]) -> Path
     """``torch.save`` ``payload`` atomically: a temporary file beside ``path``, fsync, rename.
 
     A run killed while writing leaves the previous checkpoint intact.
+
+    Raises
+    ------
+    OSError
+        the write failed (disk full, file-size limit, permission); ``path`` keeps its previous
+        content and no temporary file is left.
     """
     path = Path(path)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
-            torch.save(dict(payload), fh)
-            fh.flush()
-            os.fsync(fh.fileno())
+            writer = _RecordingWriter(fh)
+            try:
+                torch.save(dict(payload), writer)
+            except RuntimeError:
+                if writer.error is None:
+                    raise
+                # torch reports a failed write as an opaque RuntimeError; give the OSError
+                raise _write_failed(path, writer.error) from None
+            try:
+                fh.flush()
+                os.fsync(fh.fileno())
+            except OSError as exc:
+                raise _write_failed(path, exc) from None
     return path
+
+
+class _RecordingWriter:
+    """A file wrapper for ``torch.save`` that keeps the ``OSError`` of a failed write."""
+
+    def __init__(self, fh) -> None:
+        self._fh = fh
+        self.error: OSError | None = None
+
+    def write(self, data) -> int:
+        try:
+            return self._fh.write(data)
+        except OSError as exc:
+            self.error = exc
+            raise
+
+    def flush(self) -> None:
+        self._fh.flush()
+
+
+def _write_failed(path: Path, exc: OSError) -> OSError:
+    return OSError(exc.errno, f"{path}: writing it failed ({exc.strerror}); the previous file is kept")
 
 
 def _read(path: Path, map_location: Any) -> Any:
     if not path.is_file():
-        raise CheckpointError(f"{path}: no such checkpoint file")
+        raise CheckpointNotFoundError(f"{path}: no such checkpoint file")
     with open(path, "rb") as fh:
         head = fh.read(len(_ZIP_MAGIC))
     if not head:
@@ -242,7 +288,11 @@ def check_resumable(ckpt: Mapping[str, Any], profile: dict[str, Any], path: str 
 
 
 def load_module_state(module: nn.Module, state: Mapping[str, torch.Tensor], path: str | os.PathLike, what: str) -> None:
-    """``module.load_state_dict(state)``, with a :class:`CheckpointError` that lists mismatches."""
+    """``module.load_state_dict(state)``, with a :class:`CheckpointError` that lists mismatches.
+
+    Names, shapes and the kind of dtype must match: ``load_state_dict`` would silently cast
+    integer tensors into floating parameters (a model of rounded, mostly zero weights).
+    """
     own = module.state_dict()
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))
@@ -251,6 +301,16 @@ def load_module_state(module: nn.Module, state: Mapping[str, torch.Tensor], path
         for k, v in own.items()
         if k in state and tuple(state[k].shape) != tuple(v.shape)
     ]
+    not_float = [
+        f"{k} ({state[k].dtype})"
+        for k, v in own.items()
+        if k in state and v.is_floating_point() and isinstance(state[k], torch.Tensor)
+        and not state[k].is_floating_point()
+    ]
+    if not_float:
+        raise CheckpointError(
+            f"{path}: the {what} weights hold integer tensors where floats are expected: " + ", ".join(not_float[:4])
+        )
     if missing or unexpected or shapes:
         parts = []
         if shapes:
@@ -311,7 +371,7 @@ def _resolve(path_or_dir: Path) -> Path:
     for name in (CHECKPOINT_NAME, WEIGHTS_NAME):
         if (path_or_dir / name).is_file():
             return path_or_dir / name
-    raise CheckpointError(f"{path_or_dir}: holds neither {CHECKPOINT_NAME} nor {WEIGHTS_NAME}")
+    raise CheckpointNotFoundError(f"{path_or_dir}: holds neither {CHECKPOINT_NAME} nor {WEIGHTS_NAME}")
 
 
 def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torch.device = "cpu"

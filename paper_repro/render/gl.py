@@ -1,4 +1,4 @@
-"""Offscreen rendering of meshes with fixed cameras, and collages of the renders.
+"""Offscreen GL: backend selection, fixed cameras, and :class:`Renderer`, which draws one mesh.
 
 pyrender draws through OSMesa (software, no display, the default) or EGL (a GPU, when asked
 with ``backend="egl"`` or ``PAPER_REPRO_GL=egl``). PyOpenGL fixes its platform when it is
@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .paths import GL_ENV
+from ..paths import GL_ENV
 
 __all__ = [
     "GL_BACKENDS",
@@ -42,11 +42,9 @@ __all__ = [
     "look_at",
     "Renderer",
     "render_mesh",
-    "collage",
-    "strip",
 ]
 
-#: Environment variable naming the GL backend: ``osmesa`` (default) or ``egl``.
+#: The GL backends :func:`select_platform` accepts: ``osmesa`` (default) or ``egl``.
 GL_BACKENDS = ("osmesa", "egl")
 
 #: What to install when a backend's library is missing.
@@ -359,83 +357,3 @@ def render_mesh(
     elif renderer.size != tuple(size):
         renderer.resize(size)
     return renderer.render(mesh, view, color=color, depth=depth, smooth=smooth)
-
-
-def collage(
-    images,
-    ncols: int | None = None,
-    *,
-    row_labels: Sequence[str] | None = None,
-    col_labels: Sequence[str] | None = None,
-    cell_size: float = 2.0,
-    title: str | None = None,
-):
-    """Lay images out in a grid, as the paper's sample collages.
-
-    Parameters
-    ----------
-    images : rows of images ``[[(H, W, 3) uint8, ...], ...]``, or a flat sequence cut into
-        rows of ``ncols`` (default: one row per row label, else a square-ish grid).
-    row_labels, col_labels : written left of each row and above each column.
-    cell_size : inches per image.
-
-    Returns
-    -------
-    matplotlib.figure.Figure with ``rows * cols`` axes (empty cells stay blank); not saved.
-    """
-    rows = _as_rows(images, ncols, None if row_labels is None else len(row_labels))
-    nrows, ncols = len(rows), max(len(r) for r in rows)
-    if row_labels is not None and len(row_labels) != nrows:
-        raise ValueError(f"{len(row_labels)} row labels for {nrows} rows")
-    if col_labels is not None and len(col_labels) != ncols:
-        raise ValueError(f"{len(col_labels)} column labels for {ncols} columns")
-    from matplotlib.figure import Figure
-
-    aspect = rows[0][0].shape[0] / rows[0][0].shape[1]
-    fig = Figure(figsize=(cell_size * ncols, cell_size * aspect * nrows + (0.4 if title else 0.0)), layout="constrained")
-    axes = fig.subplots(nrows, ncols, squeeze=False)
-    for i, ax_row in enumerate(axes):
-        for j, ax in enumerate(ax_row):
-            ax.set_xticks([])
-            ax.set_yticks([])
-            for spine in ax.spines.values():
-                spine.set_visible(False)
-            if j < len(rows[i]):
-                ax.imshow(rows[i][j])
-            if row_labels is not None and j == 0:
-                ax.set_ylabel(row_labels[i])
-            if col_labels is not None and i == 0:
-                ax.set_title(col_labels[j])
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
-def strip(images: Sequence[np.ndarray], labels: Sequence[str] | None = None, *, cell_size: float = 1.6,
-          title: str | None = None):
-    """One row of images (an interpolation or arithmetic sequence), labels under each.
-
-    Returns a matplotlib Figure with ``len(images)`` axes; not saved.
-    """
-    images = list(images)
-    if labels is not None and len(labels) != len(images):
-        raise ValueError(f"{len(labels)} labels for {len(images)} images")
-    fig = collage([images], cell_size=cell_size, title=title)
-    if labels is not None:
-        for ax, label in zip(fig.axes, labels):
-            ax.set_xlabel(label)
-    return fig
-
-
-def _as_rows(images, ncols: int | None, nrows: int | None) -> list[list[np.ndarray]]:
-    items = list(images)
-    if not items:
-        raise ValueError("no images to lay out")
-    if all(isinstance(r, (list, tuple)) for r in items):
-        return [list(r) for r in items]
-    if isinstance(images, np.ndarray) and images.ndim == 5:  # (rows, cols, H, W, 3)
-        return [list(r) for r in images]
-    n = len(items)
-    if ncols is None:
-        ncols = math.ceil(n / nrows) if nrows else math.ceil(math.sqrt(n))
-    return [items[k : k + ncols] for k in range(0, n, ncols)]

@@ -1,0 +1,184 @@
+"""Reading a built SDF dataset: manifests checked against their hash, arrays against theirs.
+
+A dataset class folder (written by :mod:`paper_repro.data.build`) holds
+:data:`paper_repro.paths.SDF_NAME`, a ``(N, R, R, R)`` float32 stack of raw signed distances
+(unit-cube units, positive inside, the grid of :mod:`paper_repro.grid`), and
+:data:`paper_repro.paths.MANIFEST_NAME`, which says what each row is.
+
+Identity and integrity
+----------------------
+``manifest_hash`` is a SHA-256 of the manifest's content (build parameters, every shape's
+record, the row ranges of the splits and the SHA-256 of the array's values), leaving out the
+parts that describe rather than define the data (:data:`UNHASHED`: provenance such as the
+git revision, the identity versions and the integrity record), so the same data has the same
+hash on every machine and commit, and a refactor of the code changes nothing.
+
+Loading checks the array cheaply every time (its file size, and the SHA-256 of a fixed
+sample of rows recorded at merge time) and fully on request (``verify="full"``: every value
+against ``array.sha256``). A mismatch is a :class:`DatasetError` naming the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ReproError
+from ..paths import MANIFEST_NAME, SDF_NAME
+
+__all__ = [
+    "SPLITS",
+    "UNHASHED",
+    "DatasetError",
+    "DatasetMissingError",
+    "canonical_hash",
+    "content_hash",
+    "sample_rows",
+    "rows_sha256",
+    "load_manifest",
+    "load_split",
+    "verify_array",
+]
+
+SPLITS = ("train", "val", "test")
+
+#: Manifest keys outside ``manifest_hash``: they describe how and where the data was made, or
+#: how to check the file, not what the data is.
+UNHASHED = ("manifest_hash", "provenance", "identity", "integrity")
+
+#: Rows hashed for the cheap check on every load (evenly spaced, first and last included).
+SAMPLE_ROWS = 16
+
+
+class DatasetError(ReproError, ValueError):
+    """A dataset is missing, was built for other parameters, or does not match its record."""
+
+
+class DatasetMissingError(DatasetError, FileNotFoundError):
+    """The dataset (a class's manifest or array) has not been built."""
+
+
+def canonical_hash(obj: Any) -> str:
+    """SHA-256 of ``obj`` as canonical JSON (sorted keys, no white space)."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def content_hash(manifest: dict) -> str:
+    """The ``manifest_hash`` a manifest should carry: :func:`canonical_hash` of its content."""
+    return canonical_hash({k: v for k, v in manifest.items() if k not in UNHASHED})
+
+
+def sample_rows(n: int) -> list[int]:
+    """The rows of an ``n``-row array that the cheap check hashes (sorted, unique)."""
+    if n <= 0:
+        return []
+    return sorted({int(round(i)) for i in np.linspace(0, n - 1, min(n, SAMPLE_ROWS))})
+
+
+def rows_sha256(array: np.ndarray, rows: list[int]) -> str:
+    """SHA-256 of the bytes of ``array[rows]`` in order."""
+    h = hashlib.sha256()
+    for row in rows:
+        h.update(np.ascontiguousarray(array[row]).tobytes())
+    return h.hexdigest()
+
+
+def load_manifest(dataset_dir: str | Path, category: str) -> dict:
+    """The manifest of one built class, its ``manifest_hash`` checked.
+
+    Raises
+    ------
+    DatasetError
+        the class has not been merged yet, or the manifest is not valid JSON, or it does not
+        match its hash (edited or corrupted).
+    """
+    path = Path(dataset_dir) / category / MANIFEST_NAME
+    if not path.is_file():
+        raise DatasetMissingError(f"no built dataset for class {category!r}: {path} is missing "
+                           "(run `paper-repro data` or ensure_dataset)")
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    if content_hash(manifest) != manifest.get("manifest_hash"):
+        raise DatasetError(f"{path}: content does not match manifest_hash (edited or corrupted)")
+    return manifest
+
+
+def verify_array(path: Path, manifest: dict, array: np.ndarray, full: bool = False) -> None:
+    """Check ``array`` (the memory-mapped :data:`~paper_repro.paths.SDF_NAME`) against
+    ``manifest``: shape, file size, the sampled rows' hash, and with ``full`` every value.
+
+    Raises
+    ------
+    DatasetError
+        naming ``path`` and what differs.
+    """
+    expected = manifest["array"]["shape"]
+    if list(array.shape) != expected:
+        raise DatasetError(f"{path}: array of shape {list(array.shape)}, the manifest says {expected}")
+    integrity = manifest.get("integrity") or {}
+    size = integrity.get("file_size")
+    if size is not None and path.stat().st_size != size:
+        raise DatasetError(f"{path}: {path.stat().st_size} bytes, the manifest says {size} (truncated or replaced)")
+    rows = integrity.get("sample_rows")
+    if rows is not None and rows_sha256(array, rows) != integrity.get("sample_sha256"):
+        raise DatasetError(f"{path}: sampled rows do not match the recorded hash (corrupted or replaced); "
+                           "rebuild with `paper-repro data`")
+    if full:
+        h = hashlib.sha256()
+        for row in range(len(array)):
+            h.update(np.ascontiguousarray(array[row]).tobytes())
+        if h.hexdigest() != manifest["array"]["sha256"]:
+            raise DatasetError(f"{path}: values do not match the recorded sha256 (corrupted); rebuild with `paper-repro data`")
+
+
+def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, resolution: int | None = None,
+               verify: str = "sample") -> np.ndarray:
+    """The fields of one split (or ``"all"``) of one class.
+
+    Parameters
+    ----------
+    dataset_dir : folder holding one sub-folder per class (e.g. ``data/procedural/r32``).
+    category : class name.
+    split : ``"train"``, ``"val"``, ``"test"`` or ``"all"``.
+    resolution : when given, the resolution the caller's profile needs; a dataset built for
+        another one is a :class:`DatasetError` naming both.
+    verify : ``"sample"`` (default: file size and a hash of sampled rows) or ``"full"``
+        (every value against the recorded SHA-256; reads the whole file).
+
+    Returns
+    -------
+    (N, R, R, R) float32, a read-only memory map into the class's array (rows of a split are
+    contiguous), raw signed distances, positive inside, grid of :mod:`paper_repro.grid`.
+    """
+    if verify not in ("sample", "full"):
+        raise ValueError(f"verify must be 'sample' or 'full', got {verify!r}")
+    manifest = load_manifest(dataset_dir, category)
+    r = int(manifest["build"]["resolution"])
+    if resolution is not None and int(resolution) != r:
+        raise DatasetError(f"{Path(dataset_dir) / category}: dataset built at {r}^3, but the profile needs "
+                           f"{int(resolution)}^3 (build one with `paper-repro data --resolution {int(resolution)}`)")
+    if split == "all":
+        lo, hi = 0, manifest["n_ok"]
+    elif split in SPLITS:
+        lo, hi = manifest["splits"][split]
+    else:
+        raise ValueError(f"unknown split {split!r} (known: {', '.join(SPLITS)}, all)")
+    if manifest["n_ok"] == 0:
+        return np.zeros((0, r, r, r), np.float32)
+    path = Path(dataset_dir) / category / manifest["array"]["file"]
+    if path.name != SDF_NAME:
+        raise DatasetError(f"{path}: unexpected array file name (expected {SDF_NAME})")
+    try:
+        array = np.load(path, mmap_mode="r")
+    except (ValueError, OSError) as exc:
+        if not path.is_file():
+            raise DatasetMissingError(f"{path}: missing; rebuild with `paper-repro data`") from None
+        raise DatasetError(f"{path}: not a readable .npy array ({exc}); rebuild with `paper-repro data`") from None
+    verify_array(path, manifest, array, full=verify == "full")
+    return array[lo:hi]

@@ -1,0 +1,288 @@
+"""What a dataset build will do, decided before any work: validated arguments, one task per
+shape (with the key that is its identity), and the check that a class folder holds no other
+dataset. :mod:`paper_repro.data.build` runs the tasks and merges the results.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .. import geometry, paths
+from ..config import DataConfig, check_category
+from ..provenance import git_revision
+from . import meshes, procedural, shapenet
+from .dataset import SPLITS, DatasetError, canonical_hash
+
+__all__ = [
+    "SOURCES",
+    "MIN_RESOLUTION",
+    "MAX_RESOLUTION",
+    "BYTES_PER_VOXEL",
+    "assign_split",
+    "check_build_arguments",
+    "estimate_worker_bytes",
+    "read_json",
+    "parse_shard",
+    "ShapeTask",
+    "ClassPlan",
+    "plan_class",
+    "check_folder",
+]
+
+
+def read_json(path: Path) -> dict | None:
+    """The JSON object at ``path``, or None when it is missing or unreadable."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+SOURCES = ("procedural", "shapenet", "meshes")
+
+#: Accepted grid resolutions.
+MIN_RESOLUTION, MAX_RESOLUTION = 8, 512
+
+#: Peak bytes per grid cell of one worker building one shape (measured with bench/sdf.py at
+#: 64^3 and 128^3, rounded up): the build is refused up front when the workers would not fit.
+BYTES_PER_VOXEL = 160
+
+def assign_split(category: str, shape_id: str, seed: int, fractions: Sequence[float] = DataConfig.split) -> str:
+    """Deterministic split of one shape: a seeded SHA-256 of ``(category, shape_id)``.
+
+    A shape keeps its split when the dataset grows, since nothing else enters the hash.
+    """
+    digest = hashlib.sha256(f"paper_repro.split/{int(seed)}/{category}/{shape_id}".encode()).digest()
+    u = int.from_bytes(digest[:8], "little") / 2.0**64
+    edges = np.cumsum(fractions)
+    for name, edge in zip(SPLITS, edges):
+        if u < edge:
+            return name
+    return SPLITS[-1]
+
+
+# ------------------------------------------------------------------------------- one shape
+
+
+@dataclass(frozen=True)
+class ShapeTask:
+    """Everything a worker needs for one shape (picklable, small)."""
+
+    category: str
+    index: int
+    shape_id: str
+    source: str
+    seed: int
+    resolution: int
+    padding: float
+    split: str
+    key: dict
+    class_dir: str
+    path: str | None = None  # file sources: absolute path of the mesh
+    rel_path: str | None = None  # file sources: path relative to the root, as recorded
+    file_type: str | None = None  # file sources: format told from the content
+
+    @property
+    def npy(self) -> Path:
+        return Path(self.class_dir) / paths.SHAPES_DIRNAME / f"{self.index:05d}.npy"
+
+    @property
+    def record_path(self) -> Path:
+        return Path(self.class_dir) / paths.SHAPES_DIRNAME / f"{self.index:05d}.json"
+
+    def label(self) -> str:
+        return self.path if self.path is not None else f"procedural {self.category} #{self.index} (seed {self.seed})"
+
+
+# ------------------------------------------------------------------------------- planning
+
+
+@dataclass
+class ClassPlan:
+    category: str
+    class_dir: Path
+    tasks: list[ShapeTask]  # every shape of the class, in index order
+    build: dict  # the resolved build parameters recorded in the manifest (hashed)
+    identity: dict  # versions and input hashes the fields are a function of (not hashed)
+    provenance: dict
+
+
+def _file_sha256(path: Path) -> str | None:
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    except OSError:  # unreadable input: the task reports it as skipped
+        return None
+    return h.hexdigest()
+
+
+def _file_items(source: str, category: str, root: Path, count: int | None) -> list[tuple]:
+    """``(index, shape_id, path, rel_path, file_type)`` of every input file of a class."""
+    if source == "shapenet":
+        found = [(mid, p, None) for mid, p in shapenet.list_models(root, category)]
+        if not found:
+            raise shapenet.ShapeNetError(f"no models of class {category!r} under {root}")
+    else:
+        listed, ignored = meshes.list_mesh_files(root)
+        if ignored:
+            print(f"{category}: {len(ignored)} files under {root} are not meshes, left out "
+                  f"(e.g. {', '.join(ignored[:3])})", file=sys.stderr)
+        if not listed:
+            raise meshes.MeshFolderError(f"{root}: holds no mesh file (OBJ, PLY, STL, OFF, GLB)")
+        found = [(rel, p, fmt) for rel, p, fmt in listed]
+    if count is not None:
+        found = found[: int(count)]
+    return [(i, sid, str(p), Path(p).relative_to(root).as_posix(), fmt) for i, (sid, p, fmt) in enumerate(found)]
+
+
+def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root) -> ClassPlan:
+    class_dir = Path(out_dir) / category
+    key = {"source": source, "category": category, "resolution": int(resolution), "padding": float(padding),
+           "sdf_version": geometry.SDF_ALGORITHM_VERSION}
+    identity: dict[str, Any] = {"sdf_version": geometry.SDF_ALGORITHM_VERSION}
+    provenance: dict[str, Any] = {"git_revision": git_revision()}
+    if source == "procedural":
+        key["seed"] = int(seed)
+        key["generator_version"] = procedural.GENERATOR_VERSION
+        identity["generator_version"] = procedural.GENERATOR_VERSION
+        items = [(i, f"{i:05d}", None, None, None) for i in range(int(count))]
+        hashes = [None] * len(items)
+    else:
+        root = Path(root).resolve()
+        items = _file_items(source, category, root, count)
+        hashes = [_file_sha256(Path(it[2])) for it in items]
+        identity["inputs_sha256"] = canonical_hash([[it[1], h] for it, h in zip(items, hashes)])
+        provenance[f"{source}_root"] = str(root)
+    tasks = [
+        ShapeTask(category=category, index=i, shape_id=sid, source=source, seed=int(seed), resolution=int(resolution),
+              padding=float(padding), split=assign_split(category, sid, seed, split),
+              key=dict(key, id=sid, path=rel, **({"content_sha256": h} if p is not None else {})),
+              class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt)
+        for (i, sid, p, rel, fmt), h in zip(items, hashes)
+    ]
+    build = {
+        "source": source,
+        "category": category,
+        "resolution": int(resolution),
+        "count": len(tasks),
+        "padding": float(padding),
+        "seed": int(seed),
+        "split_fractions": [float(f) for f in split],
+        "generator_version": procedural.GENERATOR_VERSION if source == "procedural" else None,
+        "ids_sha256": canonical_hash([t.shape_id for t in tasks]),
+    }
+    return ClassPlan(category, class_dir, tasks, build, identity, provenance)
+
+
+#: Build parameters that define a dataset folder: another value there is another dataset.
+_DEFINING = ("source", "category", "resolution", "padding", "seed", "split_fractions")
+
+
+def _existing_build(class_dir: Path) -> dict | None:
+    """The defining parameters of what ``class_dir`` already holds (merged or partial), or None."""
+    manifest = read_json(class_dir / paths.MANIFEST_NAME)
+    if manifest and isinstance(manifest.get("build"), dict):
+        return {k: manifest["build"].get(k) for k in _DEFINING}
+    shards = class_dir / paths.SHAPES_DIRNAME
+    for record_path in sorted(shards.glob("*.json"))[:1] if shards.is_dir() else []:
+        key = (read_json(record_path) or {}).get("key") or {}
+        return {"source": key.get("source"), "category": key.get("category"), "resolution": key.get("resolution"),
+                "padding": key.get("padding"), "seed": key.get("seed", None), "split_fractions": None}
+    return None
+
+
+def check_folder(plan: ClassPlan, overwrite: bool) -> None:
+    """Refuse to build into a class folder that holds another dataset, unless ``overwrite``."""
+    old = _existing_build(plan.class_dir)
+    if old is None:
+        return
+    new = {k: plan.build[k] for k in _DEFINING}
+    differ = [k for k in _DEFINING if old.get(k) is not None and old[k] != new[k]
+              and not (k == "seed" and plan.build["source"] != "procedural")]
+    if not differ:
+        return
+    if not overwrite:
+        what = ", ".join(f"{k} {old[k]} (asked: {new[k]})" for k in differ)
+        raise DatasetError(f"{plan.class_dir} holds another dataset: {what}; pass --overwrite to replace it, "
+                           "or choose another --out")
+    for name in (paths.SDF_NAME, paths.MANIFEST_NAME):
+        (plan.class_dir / name).unlink(missing_ok=True)
+    shutil.rmtree(plan.class_dir / paths.SHAPES_DIRNAME, ignore_errors=True)
+
+
+def parse_shard(shard: tuple[int, int] | str) -> tuple[int, int]:
+    if isinstance(shard, str):
+        try:
+            i, n = (int(s) for s in shard.split("/"))
+        except ValueError:
+            raise DatasetError(f"--shard must look like 'i/n', got {shard!r}") from None
+    else:
+        i, n = (int(s) for s in shard)
+    if n < 1 or not 0 <= i < n:
+        raise DatasetError(f"--shard {i}/{n}: need 0 <= i < n")
+    return i, n
+
+
+def estimate_worker_bytes(resolution: int) -> int:
+    """Rough peak memory of one worker building one ``resolution^3`` field, in bytes."""
+    return int(resolution) ** 3 * BYTES_PER_VOXEL
+
+
+def _available_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return None
+
+
+def check_build_arguments(source: str, categories: Sequence[str], resolution: int, count: int | None,
+                          padding: float, split: Sequence[float], workers: int) -> None:
+    """Validate a build's arguments up front, before anything is written or allocated.
+
+    Raises
+    ------
+    DatasetError
+        naming the argument and the accepted range.
+    """
+    if source not in SOURCES:
+        raise DatasetError(f"unknown source {source!r} (known: {', '.join(SOURCES)})")
+    if not categories:
+        raise DatasetError("no class given")
+    for c in categories:
+        check_category(c)
+        if source == "procedural" and c not in procedural.GENERATORS:
+            raise DatasetError(f"no procedural generator for class {c!r} (known: {', '.join(procedural.GENERATORS)}); "
+                               "for your own meshes use --source meshes --meshes DIR --class NAME")
+        if source == "shapenet" and c not in shapenet.SYNSETS:
+            raise DatasetError(f"unknown ShapeNet class {c!r} (known: {', '.join(shapenet.SYNSETS)})")
+    if source == "meshes" and len(categories) != 1:
+        raise DatasetError(f"--source meshes builds one class from one folder, got {len(categories)} classes")
+    if isinstance(resolution, bool) or not MIN_RESOLUTION <= int(resolution) <= MAX_RESOLUTION:
+        raise DatasetError(f"--resolution must be in {MIN_RESOLUTION}..{MAX_RESOLUTION}, got {resolution}")
+    if count is not None and int(count) < 1:
+        raise DatasetError(f"--count must be >= 1, got {count}")
+    if source == "procedural" and count is None:
+        raise DatasetError("a procedural build needs --count")
+    if not (np.isfinite(padding) and 0.0 <= padding < 0.45):
+        raise DatasetError(f"--padding must be a finite number in [0, 0.45), got {padding}")
+    if len(split) != 3 or not all(np.isfinite(f) and f >= 0 for f in split) or abs(sum(split) - 1.0) > 1e-6:
+        raise DatasetError(f"split must be three fractions >= 0 summing to 1, got {tuple(split)}")
+    if int(workers) < 1:
+        raise DatasetError(f"--workers must be >= 1, got {workers}")
+    need, have = estimate_worker_bytes(resolution) * int(workers), _available_bytes()
+    if have is not None and need > have:
+        raise DatasetError(f"a {int(resolution)}^3 build with {int(workers)} workers needs about {need / 2**30:.1f} GiB, "
+                           f"{have / 2**30:.1f} GiB are free: use fewer --workers or a lower --resolution")
+
+

@@ -1,0 +1,368 @@
+"""Step 3: the parts of a soup that bound its solid (:func:`clip_to_boundary`), exactly.
+
+Faces inside the solid ``{w > 1/2}`` (the hidden parts of overlapping pieces) are not
+boundary: faces that cross are split along their intersection segments, and each piece is
+kept iff the winding number on its two sides straddles 1/2. See :func:`clip_to_boundary`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .mesh_io import validate_mesh
+from .soup import _box_pairs, _Local, _patches, _Soup
+from .triangles import (_incentre, _inradius, _overlapping, _plane_section, _split, _split_by_segments,
+                        _unit_normals)
+from .winding import _FAST_MIN_DISTANCE, _winding_exact, _winding_fast
+
+__all__ = ["clip_to_boundary"]
+
+
+def _intersection_segments(v: np.ndarray, f: np.ndarray, pairs: np.ndarray, eps: float):
+    """Curves along which the faces of each pair cross, touch or overlap.
+
+    For each resulting segment: ``owner`` (S,) the face it lies on, ``other`` (S,) the face that
+    makes it, ``seg`` (S, 2, 3) its ends, and ``front`` / ``back`` (S,) bool, whether ``other``
+    reaches into the owner's front / back half-space there. Crossing or touching pairs give
+    their exact common segment to both faces; coplanar pairs (within ``eps``) give each face the
+    other's edges, the outline of their overlap, with ``front = back = False``.
+    """
+    empty = np.zeros(0, dtype=np.int64)
+    if len(pairs) == 0:
+        return empty, empty, np.zeros((0, 2, 3)), empty.astype(bool), empty.astype(bool)
+    ia, ib = pairs[:, 0], pairs[:, 1]
+    ta, tb = v[f[ia]], v[f[ib]]
+    na = _unit_normals(v, f[ia])
+    nb = _unit_normals(v, f[ib])
+    sb = np.einsum("kij,kj->ki", tb - ta[:, :1], na)  # B's vertices above A's plane
+    sa = np.einsum("kij,kj->ki", ta - tb[:, :1], nb)
+    sb[np.abs(sb) <= eps] = 0.0
+    sa[np.abs(sa) <= eps] = 0.0
+    coplanar = np.all(sb == 0, axis=1)
+    apart = (np.all(sb > 0, axis=1) | np.all(sb < 0, axis=1) | np.all(sa > 0, axis=1) | np.all(sa < 0, axis=1))
+    cross = ~coplanar & ~apart
+    owners, others, segs, fronts, backs = [], [], [], [], []
+    if cross.any():
+        b0, b1, okb = _plane_section(tb[cross], sb[cross])
+        a0, a1, oka = _plane_section(ta[cross], sa[cross])
+        line = np.cross(na[cross], nb[cross])
+        ln = np.linalg.norm(line, axis=1, keepdims=True)
+        alt = b1 - b0
+        line = np.where(ln > 1e-12, line / np.maximum(ln, 1e-300),
+                        alt / np.maximum(np.linalg.norm(alt, axis=1, keepdims=True), 1e-300))
+        t = lambda p: np.einsum("kj,kj->k", p - b0, line)  # noqa: E731
+        tb0, tb1, ta0, ta1 = t(b0), t(b1), t(a0), t(a1)
+        lo = np.maximum(np.minimum(tb0, tb1), np.minimum(ta0, ta1))
+        hi = np.minimum(np.maximum(tb0, tb1), np.maximum(ta0, ta1))
+        hit = okb & oka & (lo <= hi + eps)
+        seg = np.stack([b0 + lo[:, None] * line, b0 + hi[:, None] * line], axis=1)[hit]
+        for own, oth, dist in ((ia, ib, sb), (ib, ia, sa)):
+            owners.append(own[cross][hit])
+            others.append(oth[cross][hit])
+            segs.append(seg)
+            fronts.append((dist[cross][hit] > 0).any(axis=1))
+            backs.append((dist[cross][hit] < 0).any(axis=1))
+    if coplanar.any():
+        for own, oth in ((ia, ib), (ib, ia)):
+            tri = v[f[oth[coplanar]]]
+            for i, j in ((0, 1), (1, 2), (2, 0)):
+                owners.append(own[coplanar])
+                others.append(oth[coplanar])
+                segs.append(np.stack([tri[:, i], tri[:, j]], axis=1))
+                fronts.append(np.zeros(int(coplanar.sum()), dtype=bool))
+                backs.append(np.zeros(int(coplanar.sum()), dtype=bool))
+    if not owners:
+        return empty, empty, np.zeros((0, 2, 3)), empty.astype(bool), empty.astype(bool)
+    return (np.concatenate(owners), np.concatenate(others), np.concatenate(segs),
+            np.concatenate(fronts), np.concatenate(backs))
+
+
+def _side_windings(soup: _Soup, local: _Local, pts: np.ndarray, normal: np.ndarray, inradius: np.ndarray):
+    """Winding number just in front of and just behind surface points ``pts`` (K, 3).
+
+    For each side: the fast winding number at ``far`` = ``pts`` + 1e-5 (of the mesh size) along
+    the side's normal (1e-4 where a face is closer to it than the fast one's 1e-6), minus the
+    faces crossed on the straight way there from ``near``, just off the surface (min(1e-10 of
+    the mesh size, inradius / 1000)). Crossings are counted only where some face is nearer to
+    ``far`` than the offset. Where the fast value is in doubt or a crossing grazes an edge: the
+    exact winding number at ``near``, in one exact call for all such points.
+
+    Returns ``front, back`` (K,) float64 (integers on a closed soup).
+    """
+    k = len(pts)
+    nrm = np.concatenate([normal, -normal])
+    base = np.concatenate([pts, pts])
+    tiny = np.minimum(1e-3 * np.concatenate([inradius, inradius]), 1e-10 * soup.size)
+    near = base + tiny[:, None] * nrm
+    eps = np.full(2 * k, 1e-5 * soup.size)
+    far = base + eps[:, None] * nrm
+    d = np.sqrt(local.squared_distance(far)[0])
+    close = d < 2 * _FAST_MIN_DISTANCE * soup.size
+    if close.any():
+        eps[close] = 1e-4 * soup.size
+        far[close] = base[close] + eps[close, None] * nrm[close]
+        d[close] = np.sqrt(local.squared_distance(far[close])[0])
+    w, doubt = _winding_fast(soup, far, d, resolve=False)
+    crossed = np.flatnonzero(d < eps * (1 - 1e-6))  # else no face lies between near and far
+    if len(crossed):
+        jump, unsure = local.crossings(near[crossed], far[crossed])
+        w[crossed] -= jump
+        doubt[crossed[unsure]] = True
+    if doubt.any():
+        w[doubt] = _winding_exact(soup, near[doubt])
+    if soup.closed:
+        w = np.round(w)
+    return w[:k], w[k:]
+
+
+def _boundary_at(soup: _Soup, local: _Local, tri: np.ndarray, normal: np.ndarray, weights=None) -> np.ndarray:
+    """Is each piece (K, 3, 3) boundary at its centroid: (K,) bool; or, with sample barycentric
+    ``weights`` (S, 3), at each sample: (K, S) bool. ``normal`` (K, 3) unit."""
+    w = np.full((1, 3), 1 / 3) if weights is None else weights
+    pts = np.einsum("sj,kjd->ksd", w, tri).reshape(-1, 3)
+    front, back = _side_windings(soup, local, pts, np.repeat(normal, len(w), axis=0), np.repeat(_inradius(tri), len(w)))
+    b = ((front > 0.5) != (back > 0.5)).reshape(len(tri), len(w))
+    return b[:, 0] if weights is None else b
+
+
+#: Centroid and three points near the corners: where an open soup's pieces are tested.
+_OPEN_SAMPLES = np.array([[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.1, 0.1, 0.8]])
+
+
+def _refine_open(soup: _Soup, local: _Local, tri: np.ndarray, normal: np.ndarray, tol: float):
+    """Open soup: split pieces 4-way where their samples disagree, down to circumradius ``tol``.
+
+    Returns the leaves (M, 3, 3) and whether each is boundary at its centroid (M,).
+    """
+    leaves, flags = [], []
+    while len(tri):
+        b = _boundary_at(soup, local, tri, normal, _OPEN_SAMPLES)
+        cen = tri.mean(axis=1)
+        big = np.linalg.norm(tri - cen[:, None], axis=2).max(axis=1) > tol
+        split = b.any(axis=1) & ~b.all(axis=1) & big
+        leaves.append(tri[~split])
+        flags.append(b[~split, 0])
+        x, y, z = tri[split, 0], tri[split, 1], tri[split, 2]
+        xy, yz, zx = (x + y) / 2, (y + z) / 2, (z + x) / 2
+        kids = [(x, xy, zx), (xy, y, yz), (zx, yz, z), (xy, yz, zx)]  # same orientation as parent
+        tri = np.stack([np.stack(t, axis=1) for t in kids], axis=1).reshape(-1, 3, 3)
+        normal = np.repeat(normal[split], 4, axis=0)
+    return np.concatenate(leaves), np.concatenate(flags)
+
+
+def _propagated_jumps(soup, pieces, owner, ref_of, seg_owner, seg_other, seg, front, back, normals):
+    """How the side windings of every piece of the crossed faces differ from its face's reference.
+
+    On a closed soup the value just in front of a face changes, along the face, only where that
+    front path passes through another face ``g``: by +1 going against ``g``'s normal, -1 along
+    it. The straight path from the face's reference piece to another piece (incentre to
+    incentre) stays in the convex face and crosses each segment at most once, so the piece's
+    sides are the reference's plus the signed jumps of the segments it crosses: on the front
+    path those whose ``g`` reaches the front, on the back path those reaching the back. A path
+    that grazes a segment's end is not trusted: its piece is flagged for direct evaluation.
+
+    ``ref_of`` (F,) is the index into ``pieces`` of each crossed face's reference piece.
+    Returns ``jump_front, jump_back`` (K,) float64 and ``graze`` (K,) bool.
+    """
+    n_piece = len(pieces)
+    p = _incentre(pieces)
+    r = p[ref_of[owner]]
+    order = np.argsort(seg_owner, kind="stable")  # all (piece, segment of its face) pairs
+    so = seg_owner[order]
+    first = np.searchsorted(so, owner, side="left")
+    count = np.searchsorted(so, owner, side="right") - first
+    k = np.repeat(np.arange(n_piece), count)
+    sid = order[np.repeat(first, count) + (np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count))]
+    a = seg[sid, 0]
+    u = seg[sid, 1] - a
+    length = np.linalg.norm(u, axis=1)
+    u = u / np.maximum(length, 1e-300)[:, None]
+    m = np.cross(normals[owner[k]], u)  # in the face's plane, across the segment
+    sr = np.einsum("kj,kj->k", r[k] - a, m)
+    sp = np.einsum("kj,kj->k", p[k] - a, m)
+    tiny, margin = 1e-12 * soup.size, 1e-9 * soup.size
+    crosses_line = (sr * sp < 0) & (length > tiny)
+    x = r[k] + (sr / np.where(crosses_line, sr - sp, 1.0))[:, None] * (p[k] - r[k])
+    tau = np.einsum("kj,kj->k", x - a, u)
+    hit = crosses_line & (tau > margin) & (tau < length - margin)
+    graze = crosses_line & ~hit & (tau > -margin) & (tau < length + margin)
+    graze |= (length > tiny) & ((np.abs(sr) <= tiny) | (np.abs(sp) <= tiny))
+    step = -np.sign(np.einsum("kj,kj->k", m, normals[seg_other[sid]])) * np.where(sp > 0, 1.0, -1.0)
+    jump_front = np.bincount(k, weights=step * (hit & front[sid]), minlength=n_piece)
+    jump_back = np.bincount(k, weights=step * (hit & back[sid]), minlength=n_piece)
+    return jump_front, jump_back, np.bincount(k, weights=graze, minlength=n_piece) > 0
+
+
+def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, box=None) -> np.ndarray:
+    """:func:`clip_to_boundary` of the faces ``mask`` (F,) bool (all if None); (K, 3, 3) pieces.
+
+    With ``box = (lo, hi)`` (3,) each: only the parts of faces inside that box, cut off along
+    its planes and each tested on its own (the crossings outside the box are never looked for).
+    """
+    v, f = soup.v, soup.f
+    eps = 1e-9 * soup.size
+    tri_all, normals, lo, hi = soup.tri, soup.normals, soup.lo, soup.hi
+    reach = 2e-4 * soup.size  # the side tests look this far off the surface
+    if box is not None:
+        near = np.flatnonzero(_overlapping(lo, hi, box[0] - reach, box[1] + reach))
+        local = _Local(soup, near)
+        chosen = np.zeros(len(f), dtype=bool)
+        chosen[near[_overlapping(lo[near], hi[near], box[0], box[1])]] = True
+        # Only crossings inside the box matter: cut the faces to it first and pair the pieces,
+        # whose boxes are small even where the faces are long slivers.
+        box_owner = np.flatnonzero(chosen)
+        box_pieces = tri_all[box_owner]
+        for axis in range(3):
+            for sign, bound in ((1.0, box[0][axis]), (-1.0, box[1][axis])):
+                box_pieces, parent = _split(box_pieces, sign * (box_pieces[:, :, axis] - bound), eps)
+                box_owner = box_owner[parent]
+                inside = (sign * (box_pieces[:, :, axis] - bound) >= -eps).all(axis=1)
+                box_pieces, box_owner = box_pieces[inside], box_owner[inside]
+        piece_pairs = _box_pairs(box_pieces.min(axis=1), box_pieces.max(axis=1), eps)
+        a, b = box_owner[piece_pairs[:, 0]], box_owner[piece_pairs[:, 1]]
+        code = np.unique(np.minimum(a, b) * len(f) + np.maximum(a, b))
+        pairs = np.column_stack([code // len(f), code % len(f)])
+        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    elif mask is None:
+        chosen = np.ones(len(f), dtype=bool)
+        local = soup.everything()
+        pairs = local.grid.pairs()
+    else:  # the faces that reach the clipped faces' box can cross them
+        chosen = mask
+        near = np.flatnonzero(_overlapping(lo, hi, lo[mask].min(axis=0) - reach, hi[mask].max(axis=0) + reach))
+        local = _Local(soup, near)
+        pairs = near[local.grid.pairs(mask[near])]
+    if len(pairs):
+        shared = np.any(f[pairs[:, 0]][:, :, None] == f[pairs[:, 1]][:, None, :], axis=(1, 2))
+        pairs = pairs[~shared]
+    seg_owner, seg_other, seg, front, back = _intersection_segments(v, f, pairs, eps)
+    keep = chosen[seg_owner]
+    order = np.argsort(seg_owner[keep], kind="stable")
+    seg_owner, seg_other, seg = seg_owner[keep][order], seg_other[keep][order], seg[keep][order]
+    front, back = front[keep][order], back[keep][order]
+
+    # Faces crossed by others: split exactly along every crossing segment, one round per rank.
+    first = np.flatnonzero(np.r_[True, seg_owner[1:] != seg_owner[:-1]]) if len(seg_owner) else np.zeros(0, int)
+    rank = np.arange(len(seg_owner)) - np.repeat(first, np.diff(np.r_[first, len(seg_owner)]))
+    cut_faces = seg_owner[first]
+    if box is None:
+        pieces, owner = tri_all[cut_faces], cut_faces.copy()
+    else:  # every chosen face, cut to the box
+        order = np.argsort(box_owner, kind="stable")  # grouped by face, as the splitting expects
+        pieces, owner = box_pieces[order], box_owner[order]
+    n_seg = np.diff(np.r_[first, len(seg_owner)])  # segments of each face in cut_faces (sorted)
+    for j in range(int(rank.max()) + 1 if len(rank) else 0):
+        pos = np.minimum(np.searchsorted(cut_faces, owner), max(len(cut_faces) - 1, 0))
+        sel = (cut_faces[pos] == owner) & (n_seg[pos] > j) if len(cut_faces) else np.zeros(len(owner), bool)
+        s_idx = first[pos] + j
+        kids, parent = _split_by_segments(pieces[sel], seg[s_idx[sel]], normals[owner[sel]], eps)
+        pieces = np.concatenate([pieces[~sel], kids])
+        owner = np.concatenate([owner[~sel], owner[sel][parent]])
+    solid = _inradius(pieces) > 1e-9 * soup.size  # dropping slivers moves distances by < 2e-9
+    pieces, owner = pieces[solid], owner[solid]
+
+    uncut = chosen.copy()
+    uncut[cut_faces] = False
+    if box is None:  # whole uncrossed faces join the pieces
+        uncut_idx = np.flatnonzero(uncut)
+        pieces = np.concatenate([pieces, tri_all[uncut_idx]])
+        owner = np.concatenate([owner, uncut_idx])
+    if not soup.closed:
+        leaves, flag = _refine_open(soup, local, pieces, normals[owner], tol)
+        return leaves[flag]
+    return pieces[_closed_boundary(soup, local, pieces, owner, uncut, box, seg_owner, seg_other, seg, front, back)]
+
+
+def _closed_boundary(soup, local, pieces, owner, uncut, box, seg_owner, seg_other, seg, front, back) -> np.ndarray:
+    """(K,) bool: which pieces (K, 3, 3) of the faces ``owner`` (K,) of a closed soup are boundary.
+
+    Pieces of a crossed face: one evaluation at the face's fattest piece, the others by
+    propagation (:func:`_propagated_jumps`). Faces nothing crosses (``uncut`` (F,) bool) are
+    boundary all over or nowhere, like their neighbours across two-face edges (inside ``box``,
+    when the faces were cut to it): one evaluation per such patch, at its fattest piece. All
+    evaluations in one batch.
+    """
+    normals = soup.normals
+    fat = _inradius(pieces)
+    plain = uncut[owner]
+    crossed = np.flatnonzero(~plain)
+    by_face = crossed[np.lexsort((-fat[crossed], owner[crossed]))]
+    head = by_face[np.r_[True, owner[by_face][1:] != owner[by_face][:-1]]] if len(by_face) else by_face
+    ref_of = np.full(len(soup.f), -1, dtype=np.int64)
+    ref_of[owner[head]] = head
+    w_front, w_back = np.zeros(len(pieces)), np.zeros(len(pieces))
+    direct = np.zeros(0, dtype=np.int64)
+    if len(crossed):
+        ref_sub = np.full(len(soup.f), -1, dtype=np.int64)  # ref_of, indexing pieces[crossed]
+        ref_sub[owner[head]] = np.searchsorted(crossed, head)
+        jf, jb, graze = _propagated_jumps(soup, pieces[crossed], owner[crossed], ref_sub,
+                                          seg_owner, seg_other, seg, front, back, normals)
+        w_front[crossed], w_back[crossed] = jf, jb
+        direct = crossed[graze]
+        direct = direct[ref_of[owner[direct]] != direct]
+    simple = np.flatnonzero(plain)
+    if len(simple):
+        label = _patches(soup, np.unique(owner[simple]), box)
+        face_label = np.full(len(soup.f), -1, dtype=np.int64)
+        face_label[np.unique(owner[simple])] = label
+        patch = face_label[owner[simple]]
+        by_patch = simple[np.lexsort((-fat[simple], patch))]
+        patch_sorted = face_label[owner[by_patch]]
+        patch_head = by_patch[np.r_[True, patch_sorted[1:] != patch_sorted[:-1]]]
+    else:
+        patch, patch_head = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    test = np.concatenate([head, direct, patch_head])
+    wf, wb = _side_windings(soup, local, _incentre(pieces[test]), normals[owner[test]], fat[test])
+    n1, n2 = len(head), len(head) + len(direct)
+    ref_front, ref_back = np.zeros(len(pieces)), np.zeros(len(pieces))
+    ref_front[head], ref_back[head] = wf[:n1], wb[:n1]
+    if len(crossed):
+        w_front[crossed] += ref_front[ref_of[owner[crossed]]]
+        w_back[crossed] += ref_back[ref_of[owner[crossed]]]
+    w_front[direct], w_back[direct] = wf[n1:n2], wb[n1:n2]
+    if len(simple):
+        table_f = np.zeros(int(patch.max()) + 1)
+        table_b = np.zeros(int(patch.max()) + 1)
+        table_f[face_label[owner[patch_head]]] = wf[n2:]
+        table_b[face_label[owner[patch_head]]] = wb[n2:]
+        w_front[simple], w_back[simple] = table_f[patch], table_b[patch]
+    return (w_front > 0.5) != (w_back > 0.5)
+
+
+def clip_to_boundary(vertices: Any, faces: Any, tolerance: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """The parts of a triangle soup that bound its solid ``{w > 1/2}``.
+
+    At a point ``x`` inside face ``f`` the winding number jumps by exactly one across ``f``;
+    ``x`` is boundary iff the two sides straddle 1/2, i.e. ``w(x + e n) > 1/2`` differs from
+    ``w(x - e n) > 1/2`` for a tiny offset ``e`` along the normal ``n`` (evaluated over the
+    whole soup, so faces that coincide with ``f`` are crossed too). Along a face the sides
+    change only where another face crosses or overlaps it (closed soup), or also continuously
+    (open soup). So:
+
+    1. find the pairs of faces that cross or overlap: box hashing, then the exact segment of
+       each crossing pair, or the other face's edges for a coplanar pair (faces that share a
+       vertex are assumed not to cross);
+    2. split each crossed face exactly along its segments, so every piece is on one side of
+       every intersection curve;
+    3. test each piece at its centroid, and each patch of uncrossed faces (joined across
+       manifold edges) once; keep the boundary ones. On an open soup, pieces are also split
+       4-way where tests at the centroid and near the corners disagree, down to ``tolerance``.
+
+    On a closed soup the result is the boundary exactly (up to rounding); ``tolerance`` only
+    bounds the error along the ``w = 1/2`` transitions of an open soup.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float; faces : (F, 3) int
+    tolerance : float, circumradius (world units) below which open-soup pieces are not split;
+        :func:`mesh_to_sdf` uses 1/16 of a voxel.
+
+    Returns
+    -------
+    vertices : (3 K, 3) float64; faces : (K, 3) int64 -- an unshared soup of the kept pieces,
+    each oriented as its original face.
+    """
+    pieces = _clip(_Soup(*validate_mesh(vertices, faces)), float(tolerance))
+    return np.ascontiguousarray(pieces.reshape(-1, 3)), np.arange(3 * len(pieces), dtype=np.int64).reshape(-1, 3)

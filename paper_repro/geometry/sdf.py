@@ -1,0 +1,320 @@
+"""Step 4: the signed distance field of a mesh or soup on the grid (paper Eq. 1).
+
+:func:`mesh_to_sdf` samples the field at the cell centres of :mod:`paper_repro.grid`, positive
+inside, negative outside, of magnitude the exact distance to the boundary of the solid
+``{w > 1/2}``. The mesh is sampled where it stands: call
+:func:`~paper_repro.geometry.normalize_mesh` first to fill the unit cube.
+
+How :func:`mesh_to_sdf` computes the field
+------------------------------------------
+*Distance.* libigl's AABB tree gives the exact distance from each point to the nearest face,
+that face and the closest point ``c`` on it.
+
+*Sign.* ``w > 1/2`` inside. When the soup is closed as a chain (every edge is used equally
+often in each direction) ``w`` is an integer off the surface and constant on every region of
+space that no face crosses. Neighbouring grid points whose distances add up to more than their
+spacing see no face between them, so a flood fill carries ``w`` from one exact evaluation per
+region to all of them; only the points within half a voxel of the surface (~2 % at 64^3) are
+evaluated one by one, by the fast winding number and exactly where that could be wrong.
+
+*Hidden faces.* The distance to all faces is the distance to the boundary at ``p`` iff ``c`` is
+on the boundary. On a closed, oriented, manifold soup this is certified almost for free: the
+pseudonormal at ``c`` (which libigl returns with the distance) says on which side of the
+surface ``p`` is, crossing the surface at ``c`` changes ``w`` by exactly one, so ``c`` is
+boundary iff ``w(p)`` is 0 or 1 and the pseudonormal agrees. Only uncertified points (inside
+overlaps, at faces that coincide with a coplanar face, or all points of an open or
+non-manifold soup) are measured again, against the soup clipped (:func:`clip_to_boundary`) in
+small boxes around them, or as a whole when they are many. A watertight mesh without hidden
+faces pays only the certificate (topology and coplanar checks: ~5 % on spot.obj); an open one
+pays a clipping of all its faces.
+
+*Band.* With ``band = b`` only the cells that may lie within ``b`` of a face are queried one by
+one: blocks of ``8^3`` cells get one exact query at their centre ``c``, and a block whose lower
+bound ``d(c) - rho`` (``rho``: the distance from ``c`` to its farthest cell centre) exceeds
+``b`` is settled; the others split into eight, down to single cells (:func:`_band_blocks`).
+A settled cell keeps its lower bound, which the flood fill may use as a distance (a smaller
+empty ball still holds no face), but never as an upper bound of a neighbour's distance. Signs
+and, within the band, values are those of the exact field; beyond it ``+-b``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import igl
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from ..grid import EXTENT, grid_points, voxel_size
+from .certificate import _uncertified
+from .clip import _clip
+from .mesh_io import MeshError, validate_mesh
+from .soup import _Soup
+from .triangles import _distance_to, _overlapping
+from .winding import _grid_winding, _winding
+
+__all__ = ["SDF_ALGORITHM_VERSION", "mesh_to_sdf"]
+
+#: Version of the values :func:`mesh_to_sdf` computes: raise it when a change moves any value
+#: (a refactor that keeps them keeps it), so datasets can be keyed on it, not on source text.
+SDF_ALGORITHM_VERSION = 1
+
+#: Edge, in cells, of the coarsest blocks of a banded field (:func:`_band_blocks`).
+_BAND_BLOCK = 8
+
+
+def _upper_bounds(q: np.ndarray, d: np.ndarray, todo: np.ndarray, resolution: int | None,
+                  known: np.ndarray | None = None) -> np.ndarray:
+    """(T,) upper bounds of the boundary distance at the ``todo`` points.
+
+    ``d_b(p) <= |p - c| + d(c)`` for any certified ``c``. On the grid ``c`` is a certified
+    neighbour, or the nearest certified point (distance transform) where there is none; for
+    given points a k-d tree finds it, unless most points are uncertified (then inf: no bound).
+    ``known`` (Q,) bool marks the certified points (default: all but ``todo``; a banded field
+    leaves out the cells whose ``d`` is only a lower bound).
+    """
+    done = ~todo if known is None else known
+    if not done.any() or (resolution is None and todo.mean() > 0.2):
+        return np.full(int(todo.sum()), np.inf)
+    if resolution is None:
+        dist, idx = cKDTree(q[done]).query(q[todo])
+        return dist + d[done][idx]
+    r = int(resolution)
+    h = voxel_size(r)
+    todo3, done3, d3 = todo.reshape(r, r, r), done.reshape(r, r, r), d.reshape(r, r, r)
+    bound = np.full((r, r, r), np.inf)
+    for axis in range(3):
+        for step in (1, -1):
+            nb_done = np.roll(done3, -step, axis=axis)
+            edge = [slice(None)] * 3
+            edge[axis] = slice(-1, None) if step == 1 else slice(0, 1)
+            nb_done[tuple(edge)] = False
+            bound = np.where(todo3 & nb_done, np.minimum(bound, np.roll(d3, -step, axis=axis) + h), bound)
+    missing = todo3 & ~np.isfinite(bound)
+    if missing.any():
+        dist, idx = ndimage.distance_transform_edt(~done3, sampling=h, return_indices=True)
+        bound = np.where(missing, dist + d3[tuple(idx)], bound)
+    return bound.ravel()[todo]
+
+
+def _clip_clusters(soup: _Soup, tol: float, pts: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """(P,) distance from each point to the soup's boundary, if it is at most ``radius`` (P,)
+    (otherwise some larger value): the faces in the box of radius ``radius`` around each point
+    are clipped (:func:`_clip` with a box), a cluster of nearby points at a time."""
+    box_lo, box_hi = pts - radius[:, None], pts + radius[:, None]
+    # Clusters (for speed only: each point's box lies inside its cluster's): points in
+    # touching cells of a grid about as coarse as the largest radius.
+    span = float(np.ptp(pts, axis=0).max())
+    cell = np.floor((pts - pts.min(axis=0)) / max(float(radius.max()), span / 64, 1e-300)).astype(np.int64)
+    occupied = np.zeros(tuple(cell.max(axis=0) + 1), dtype=bool)
+    occupied[tuple(cell.T)] = True
+    labels, n_cluster = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
+    cluster = labels[tuple(cell.T)] - 1
+    out = np.empty(len(pts))
+    for c in range(n_cluster):
+        sel = cluster == c
+        pieces = _clip(soup, tol, box=(box_lo[sel].min(axis=0), box_hi[sel].max(axis=0)))
+        out[sel] = _distance_to(pts[sel], pieces)
+    return out
+
+
+def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None, known=None) -> np.ndarray:
+    """``d`` with ``d[todo]`` replaced by the distance to the soup clipped to its boundary.
+
+    A ``todo`` point's nearest boundary point lies within its bound (:func:`_upper_bounds`,
+    from the ``known`` points).
+    Few points: those whose bound boxes overlap form a cluster, and only the faces inside the
+    cluster's box are clipped (cut to it). Many points: the faces that some point's bound
+    reaches are clipped whole, or all faces when the bounds are unknown.
+    """
+    pts = q[todo]
+    bound = _upper_bounds(q, d, todo, resolution, known)
+    d = d.copy()
+    if np.isfinite(bound).all() and len(pts) <= 2000:
+        # First within a radius just above the distance to all faces (hidden faces usually sit
+        # right behind the boundary), then, for points whose answer exceeds it, the full bound.
+        first = np.minimum(bound, d[todo] * 1.01 + tol)
+        out = _clip_clusters(soup, tol, pts, first)
+        again = out > first
+        if again.any():
+            out[again] = _clip_clusters(soup, tol, pts[again], bound[again])
+        d[todo] = np.minimum(out, bound)
+        return d
+    mask = None
+    if np.isfinite(bound).all():  # faces whose centre is within the largest bound plus their size
+        cen = soup.tri.mean(axis=1)
+        rad = np.linalg.norm(soup.tri - cen[:, None], axis=2).max(axis=1)
+        reach = float(bound.max())
+        gap = cKDTree(pts).query(cen, distance_upper_bound=(reach + float(rad.max())) * (1 + 1e-6) + 1e-12)[0]
+        mask = gap <= reach + rad
+    pieces = _clip(soup, tol, mask)
+    if len(pieces) == 0 and mask is None:
+        raise MeshError("the soup bounds no solid: its winding number never exceeds 1/2 (inside out?)")
+    if mask is None and pieces.shape == soup.tri.shape and np.array_equal(pieces, soup.tri):
+        return d  # every face kept whole (an open mesh without hidden parts): nothing moves
+    d[todo] = np.minimum(_distance_to(pts, pieces), bound)
+    return d
+
+
+def _band_blocks(soup: _Soup, resolution: int, band: float) -> tuple[np.ndarray, np.ndarray]:
+    """Which grid points may lie within ``band`` of the soup, coarse to fine.
+
+    Blocks of ``8^3`` cells (cut off at the grid's border) get one exact distance query at
+    their centre ``c``; every cell centre ``p`` of a block of radius ``rho`` (the farthest cell
+    centre from ``c``) has ``d(p) >= d(c) - rho``, so a block with ``d(c) - rho > band`` is
+    settled: no fine query. The other blocks split into eight, down to single cells.
+
+    Returns
+    -------
+    near : (R^3,) bool, the cells still undecided (to be queried one by one);
+    lower : (R^3,) float64, a lower bound ``> band`` of the distance to all faces at the other
+        cells (``-inf`` at ``near`` cells).
+    """
+    r = int(resolution)
+    h = voxel_size(r)
+    lower = np.full((r, r, r), -np.inf)
+    s = _BAND_BLOCK
+    while s > 1 and s >= r:
+        s //= 2
+    live = np.ones((-(-r // s),) * 3, dtype=bool)
+    while s > 1:
+        idx = np.argwhere(live)  # (L, 3) block indices at this level
+        lo = idx * s
+        hi = np.minimum(lo + s, r) - 1  # first and last cell of each block, per axis
+        centre = EXTENT[0] + ((lo + hi) / 2 + 0.5) * h
+        rho = h * np.linalg.norm((hi - lo) / 2, axis=1)
+        gap = np.sqrt(soup.squared_distance(centre)[0]) - rho
+        far = gap > band
+        block = np.full(live.shape, -np.inf)
+        block[tuple(idx[far].T)] = gap[far]
+        lower = np.maximum(lower, block.repeat(s, 0).repeat(s, 1).repeat(s, 2)[:r, :r, :r])
+        live[tuple(idx[far].T)] = False
+        s //= 2
+        live = live.repeat(2, 0).repeat(2, 1).repeat(2, 2)[tuple(slice(-(-r // s)) for _ in range(3))]
+    near = ~np.isfinite(lower)
+    return near.ravel(), lower.ravel()
+
+
+def _check_overlap(soup: _Soup, lo: np.ndarray, hi: np.ndarray, strict: bool) -> None:
+    """Warn (or raise, ``strict``) when no face's box meets the sampled box ``[lo, hi]``: every
+    value would then lie on one side of the surface (a mesh in millimetres, not normalized)."""
+    if _overlapping(soup.lo, soup.hi, lo, hi).any():
+        return
+    used = soup.v[np.unique(soup.f)]
+    fmt = lambda x: "(" + ", ".join(f"{c:.4g}" for c in x) + ")"  # noqa: E731
+    message = (f"the mesh, extent {fmt(used.min(axis=0))} .. {fmt(used.max(axis=0))}, does not meet the "
+               f"grid, extent {fmt(lo)} .. {fmt(hi)}: every value would be on one side of the surface "
+               "(normalize the mesh into the unit cube first: normalize_mesh)")
+    if strict:
+        raise MeshError(message)
+    warnings.warn(message, UserWarning, stacklevel=3)
+
+
+def mesh_to_sdf(
+    vertices: Any,
+    faces: Any,
+    resolution: int = 64,
+    *,
+    clip_hidden: bool = True,
+    sign: str = "auto",
+    points: Any = None,
+    clip_tolerance: float | None = None,
+    band: float | None = None,
+    strict: bool = False,
+) -> np.ndarray:
+    """Signed distance field of a triangle mesh or soup (paper Eq. 1), positive inside.
+
+    The mesh is sampled where it stands (see :func:`normalize_mesh` to fill the unit cube).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float; faces : (F, 3) int
+        Any triangle soup: open, self-intersecting, of overlapping pieces.
+    resolution : int
+        ``R``: the field is sampled at the ``R^3`` cell centres of :mod:`paper_repro.grid`.
+    clip_hidden : bool
+        True (Eq. 1): the magnitude is the distance to the boundary of the solid ``{w > 1/2}``;
+        faces inside it do not count (:func:`clip_to_boundary`). False: the distance to every
+        face, as ``igl.signed_distance`` measures it (too small inside overlapping pieces).
+    sign : ``"auto"``, ``"fast"`` or ``"exact"``
+        How the winding number ``w`` is evaluated. ``"exact"``: libigl's exact sum at every
+        point (the reference: slowest). ``"fast"``: libigl's fast winding number, evaluated
+        exactly where it could be wrong (:func:`winding_number`). ``"auto"``: on the grid of a
+        closed soup the flood fill of the module notes, which evaluates only ~2 % of the
+        points (exactly at one point per region); otherwise ``"fast"``. All three give the
+        same signs on every test mesh (``bench/sdf.py``); ``"auto"`` is the fastest.
+    points : (P, 3) float, optional
+        Sample these points (in the frame of the vertices) instead of the grid.
+    clip_tolerance : float, optional
+        See :func:`clip_to_boundary` (matters for open soups only). Default: voxel / 16.
+    band : float > 0, optional
+        World units. None: exact everywhere. Otherwise the field is exact (the same values as
+        with None) wherever ``|sdf| < band`` and clamped to ``+-band`` beyond, with the same
+        signs: blocks of cells proven farther than ``band`` from every face get no per-cell
+        distance query (:func:`_band_blocks`). Grid only (not with ``points``). The tanh
+        generators see ``clip(sdf / truncation, -1, 1)``, exact for any ``band >= truncation``.
+    strict : bool
+        What to do when no face meets the sampled box (the grid's cube, or the box of
+        ``points``): False warns (:class:`UserWarning` naming both extents), True raises
+        :class:`MeshError`.
+
+    Returns
+    -------
+    (R, R, R) float32 indexed ``[x, y, z]``, or (P,) float32 with ``points``.
+
+    Raises
+    ------
+    MeshError
+        an invalid mesh (:func:`validate_mesh`), a soup that bounds no solid (``w`` never
+        exceeds 1/2, e.g. an inside-out mesh), or with ``strict`` a mesh off the grid.
+    """
+    if sign not in ("auto", "fast", "exact"):
+        raise ValueError(f"sign must be 'auto', 'fast' or 'exact', got {sign!r}")
+    on_grid = points is None
+    if band is not None and not (on_grid and np.isfinite(band) and band > 0):
+        raise ValueError(f"band must be a positive number of world units, on the grid only; got {band!r}"
+                         + ("" if on_grid else " with points"))
+    soup = _Soup(*validate_mesh(vertices, faces))
+    q = grid_points(resolution) if on_grid else np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    if on_grid:
+        _check_overlap(soup, np.full(3, EXTENT[0]), np.full(3, EXTENT[1]), strict)
+    elif len(q):
+        _check_overlap(soup, q.min(axis=0), q.max(axis=0), strict)
+    tol = voxel_size(resolution) / 16 if clip_tolerance is None else float(clip_tolerance)
+    certify = clip_hidden and soup.manifold
+    # near: the points that get a distance query; the others keep a lower bound > band in d.
+    near, d = (None, None) if band is None else _band_blocks(soup, resolution, float(band))
+    qn = q if near is None else q[near]
+
+    if certify:  # the pseudonormal side comes with the distance query at no extra cost
+        s, nearest, closest, _ = igl.signed_distance(qn, soup.v, soup.f, igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
+        dn = np.abs(s)
+    else:
+        d2, nearest, closest = soup.squared_distance(qn)
+        dn = np.sqrt(d2)
+    if near is None:
+        d = dn
+    else:
+        d[near] = dn
+
+    w = _grid_winding(d, resolution, q, soup) if sign == "auto" and on_grid and soup.closed else None
+    if w is None:
+        w = _winding(soup, q, "exact" if sign == "exact" else "fast", d)
+
+    if clip_hidden:
+        wn = w if near is None else w[near]
+        todo_n = _uncertified(wn, s < 0, nearest, closest, soup) if certify else np.ones(len(qn), dtype=bool)
+        if near is None:
+            todo, known = todo_n, None
+        else:  # the lower bounds of the settled cells bound nothing from above
+            todo = np.zeros(len(q), dtype=bool)
+            todo[near] = todo_n
+            known = near & ~todo
+        if todo.any():
+            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known)
+    if band is not None:
+        d = np.minimum(d, band)
+    out = np.where(w > 0.5, d, -d).astype(np.float32)
+    return out.reshape((resolution,) * 3) if on_grid else out

@@ -1,0 +1,192 @@
+"""One writer per output folder: an up-front check that a folder can be written, and a lock.
+
+A run folder (and a dataset class folder) has one writer at a time. :func:`folder_lock`
+holds an exclusive ``flock`` on ``<folder>/.lock`` (:data:`paper_repro.paths.LOCK_NAME`) and
+writes its PID into the file, so that a second writer fails at once with a message naming
+the holder. The kernel drops a ``flock`` when its process dies, so a lock left behind by a
+killed writer (its file still naming the dead PID) is *stale* and simply taken over; there is
+no PID guessing and no PID-reuse hazard. The lock file is removed when the lock is released.
+
+:func:`check_writable` is what a command calls before doing any work on ``--out``: it turns
+"is a file", "name too long" and "not writable" into one clear :class:`OutputFolderError`
+instead of a traceback from deep inside the work (and creates nothing).
+
+Example
+-------
+>>> from paper_repro.locks import folder_lock
+>>> with folder_lock("runs/lfg-chair", what="training run"):     # doctest: +SKIP
+...     pass  # only this process writes into runs/lfg-chair here
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+from pathlib import Path
+from typing import Iterator
+
+from .errors import ReproError
+from .paths import LOCK_NAME
+
+__all__ = ["OutputFolderError", "FolderLockedError", "check_writable", "make_folder", "folder_lock", "lock_holder"]
+
+_NAME_MAX = 255  # bytes per path component on the usual Linux and macOS file systems
+_PATH_MAX = 4096
+
+
+class OutputFolderError(ReproError):
+    """An output folder cannot be used: it is a file, its name is too long, or it is not writable."""
+
+
+class FolderLockedError(ReproError):
+    """Another live process holds the folder's lock.
+
+    Attributes
+    ----------
+    pid : the holder's PID as written in the lock file, or None when it could not be read.
+    """
+
+    def __init__(self, message: str, pid: int | None = None) -> None:
+        super().__init__(message)
+        self.pid = pid
+
+
+def _limit(path: Path, name: str, default: int) -> int:
+    try:
+        return int(os.pathconf(path, name))
+    except (OSError, ValueError):
+        return default
+
+
+def check_writable(folder: str | os.PathLike, what: str = "output folder") -> Path:
+    """Check, creating nothing, that ``folder`` is or can be made a writable folder.
+
+    Parameters
+    ----------
+    folder : the folder a command will write into (it need not exist yet).
+    what : how the message names it (e.g. ``"run folder"``).
+
+    Returns
+    -------
+    Path
+        ``folder`` as given.
+
+    Raises
+    ------
+    OutputFolderError
+        ``folder`` (or a folder above it) is a file, a component of its name is longer than
+        the file system allows, or the deepest existing folder above it is not writable.
+    """
+    folder = Path(folder)
+    full = Path(os.path.abspath(folder))
+    ancestor = full
+    while not os.path.exists(ancestor) and ancestor != ancestor.parent:  # False, not ENAMETOOLONG
+        ancestor = ancestor.parent
+    name_max = _limit(ancestor, "PC_NAME_MAX", _NAME_MAX)
+    too_long = [p for p in full.parts if len(os.fsencode(p)) > name_max]
+    if too_long:
+        raise OutputFolderError(f"{what} {folder}: the name {too_long[0][:40]}... is "
+                                f"{len(os.fsencode(too_long[0]))} bytes long, more than the {name_max} allowed")
+    if len(os.fsencode(str(full))) >= _limit(ancestor, "PC_PATH_MAX", _PATH_MAX):
+        raise OutputFolderError(f"{what} {folder}: the path is too long")
+    if not ancestor.is_dir():
+        where = "it is" if ancestor == full else f"{ancestor} is"
+        raise OutputFolderError(f"{what} {folder}: {where} a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        where = "it is not writable" if ancestor == full else f"cannot create it, {ancestor} is not writable"
+        raise OutputFolderError(f"{what} {folder}: {where}")
+    return folder
+
+
+def make_folder(folder: str | os.PathLike, what: str = "output folder") -> Path:
+    """``folder.mkdir(parents=True, exist_ok=True)``, failing with an :class:`OutputFolderError`
+    that names the folder (and not a bare ``OSError``) when it cannot be created."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _cannot_write(folder, what, exc) from None
+    return folder
+
+
+def _cannot_write(folder: Path, what: str, exc: OSError) -> OutputFolderError:
+    return OutputFolderError(f"{what} {folder}: cannot write into it ({exc.strerror})")
+
+
+def lock_holder(folder: str | os.PathLike) -> int | None:
+    """The PID written in ``folder``'s lock file, or None (no file, or no PID in it).
+
+    The PID says who took the lock last; whether that process still holds it is what
+    :func:`folder_lock` finds out.
+    """
+    try:
+        text = (Path(folder) / LOCK_NAME).read_text().strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
+
+
+def _open_locked(path: Path, folder: Path, what: str) -> int:
+    """A descriptor of ``path`` holding its exclusive flock, or :class:`FolderLockedError`."""
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            pid = lock_holder(folder)
+            holder = f"process {pid}" if pid is not None else "another process"
+            raise FolderLockedError(
+                f"{what} {folder} is in use: {holder} is writing into it (lock {path}); wait for it to "
+                f"finish or stop it", pid
+            ) from None
+        # A holder that released between our open and flock has unlinked the file we locked:
+        # lock the file that is now at ``path`` instead.
+        try:
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | os.PathLike, what: str = "output folder") -> Iterator[Path]:
+    """Hold ``folder``'s lock (creating the folder) for the duration of the ``with`` block.
+
+    Parameters
+    ----------
+    folder : the folder to own; created with its parents if missing.
+    what : how messages name it (e.g. ``"run folder"``, ``"dataset"``).
+
+    Yields
+    ------
+    Path
+        The lock file, ``folder / LOCK_NAME``, which holds this process's PID.
+
+    Raises
+    ------
+    FolderLockedError
+        a live process holds the lock (the message names its PID). A lock whose process
+        died is taken over.
+    OutputFolderError
+        the folder or its lock file cannot be created.
+    """
+    folder = make_folder(folder, what)
+    path = folder / LOCK_NAME
+    try:
+        fd = _open_locked(path, folder, what)
+    except OSError as exc:
+        raise _cannot_write(folder, what, exc) from None
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield path
+    finally:
+        # Unlink while still holding the lock, so that a waiter that opened the old file
+        # notices (inode check above) and locks a fresh one.
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
+        os.close(fd)

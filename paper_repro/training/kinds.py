@@ -1,0 +1,116 @@
+"""What differs between the three trainable models: :data:`KINDS` (paper Sec. 4.3).
+
+One loop (:mod:`paper_repro.training.loop`) trains the LFG, the HFG and the voxel 3D-GAN
+baseline. What differs between them is stated once, here, as a :class:`KindSpec`: how the
+dataset becomes training tensors, whether the generator is fed a latent ``z`` or the
+low-frequency field, and the weight of the HFG's L1 term.
+
+========  ====================================  ================  ========================
+kind      real sample ``x`` (B, 1, R, R, R)     generator input   discriminator scores
+========  ====================================  ================  ========================
+``lfg``   ``clip(sdf / truncation, -1, 1)``     ``z ~ U[-1, 1]``  ``D(x)``, one logit each
+``hfg``   high band ``s - lowpass(s)`` of the   ``lowpass(s)``    ``D(lowpass(s), x)``, a
+          scaled SDF ``s``                                        logit per patch
+``voxel`` occupancy ``sdf > 0`` (inside)        ``z ~ U[-1, 1]``  ``D(x)``, one logit each
+========  ====================================  ================  ========================
+
+The HFG learns in the scaled-SDF space of the LFG's tanh output, because at test time it is
+fed ``lowpass(LFG(z))`` (paper Sec. 4.4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+
+from ..config import Profile
+from ..geometry import scale_sdf
+from ..spectral import split
+
+__all__ = [
+    "TrainData",
+    "KindSpec",
+    "KINDS",
+    "scaled_sdf_data",
+    "frequency_pair_data",
+    "occupancy_data",
+]
+
+_SPLIT_CHUNK = 32  # fields per FFT batch when precomputing the HFG's pairs
+
+
+@dataclass(frozen=True)
+class TrainData:
+    """The training tensors of one model, on the training device.
+
+    Attributes
+    ----------
+    real : (N, 1, R, R, R) float32, what the discriminator sees as real (and the HFG's L1
+        target).
+    cond : (N, 1, R, R, R) float32 low band the HFG is conditioned on; None for the
+        generators fed a latent ``z``.
+    """
+
+    real: torch.Tensor
+    cond: torch.Tensor | None = None
+
+    def to(self, device: torch.device) -> "TrainData":
+        return TrainData(self.real.to(device), None if self.cond is None else self.cond.to(device))
+
+
+def _as_batch(fields: np.ndarray) -> torch.Tensor:
+    """(N, R, R, R) array -> (N, 1, R, R, R) float32 tensor."""
+    return torch.from_numpy(np.ascontiguousarray(fields, dtype=np.float32)).unsqueeze(1)
+
+
+def scaled_sdf_data(fields: np.ndarray, profile: Profile) -> TrainData:
+    """LFG: the SDF scaled to the tanh range, ``clip(sdf / truncation, -1, 1)``."""
+    return TrainData(_as_batch(scale_sdf(fields, profile.data.truncation)))
+
+
+def frequency_pair_data(fields: np.ndarray, profile: Profile) -> TrainData:
+    """HFG: pairs ``(lowpass(s), s - lowpass(s))`` of the scaled SDF ``s``, computed once."""
+    s = np.asarray(scale_sdf(fields, profile.data.truncation), dtype=np.float32)  # (N, R, R, R)
+    low, high = np.empty_like(s), np.empty_like(s)
+    for i in range(0, len(s), _SPLIT_CHUNK):
+        chunk = slice(i, i + _SPLIT_CHUNK)
+        low[chunk], high[chunk] = split(s[chunk], profile.spectral.cutoff, mask=profile.spectral.mask)
+    return TrainData(real=_as_batch(high), cond=_as_batch(low))
+
+
+def occupancy_data(fields: np.ndarray, profile: Profile) -> TrainData:
+    """Voxel baseline: occupancy, 1 inside (``sdf > 0``, the grid's sign convention), else 0."""
+    return TrainData(_as_batch((np.asarray(fields) > 0).astype(np.float32)))
+
+
+def _no_l1(profile: Profile) -> float:
+    return 0.0
+
+
+@dataclass(frozen=True)
+class KindSpec:
+    """What distinguishes one model's training from another's; the loop is shared.
+
+    Attributes
+    ----------
+    make_data : raw SDF fields (N, R, R, R) float32 -> :class:`TrainData`.
+    z_dim : latent size of a generator fed ``z``; None for the conditional HFG, which is fed
+        :attr:`TrainData.cond` and whose discriminator scores ``(cond, x)`` pairs.
+    l1_lambda : weight of ``mean |G(cond) - real|`` in the generator loss.
+    """
+
+    make_data: Callable[[np.ndarray, Profile], TrainData]
+    z_dim: Callable[[Profile], int] | None
+    l1_lambda: Callable[[Profile], float] = _no_l1
+
+
+#: The three trainable models.
+KINDS: dict[str, KindSpec] = {
+    "lfg": KindSpec(scaled_sdf_data, z_dim=lambda p: p.lfg.z_dim),
+    "hfg": KindSpec(frequency_pair_data, z_dim=None, l1_lambda=lambda p: p.train.l1_lambda),
+    "voxel": KindSpec(occupancy_data, z_dim=lambda p: p.voxel.z_dim),
+}
+
