@@ -1,12 +1,17 @@
-"""Dataset build throughput: procedural shapes per minute, at each resolution, all cores.
+"""Dataset build throughput (procedural shapes per minute) and how whole the data is.
 
-    .venv/bin/python bench/dataset.py [--count 8] [--resolutions 32,64] [--workers N] [--json PATH]
+    .venv/bin/python bench/dataset.py [--count 8] [--resolutions 32,64] [--workers N] [--pieces] [--json PATH]
 
 Builds ``count`` shapes of each class (chair, table, car) from scratch into a temporary folder
 with :func:`paper_repro.data.build.build_dataset`, the same code path as ``paper-repro data``:
 generation, normalisation, ``mesh_to_sdf``, atomic writes and the merge. Process start-up is
 included, so small counts understate the steady rate. Also prints the mean in-process time of
 one shape per class (generation + SDF only) to show where the time goes.
+
+``--pieces`` also meshes every stored field (marching cubes at 0, no smoothing, every piece
+kept) and reports, per class, the median share of the surface area in the largest connected
+piece and the fraction of shapes with a share of at least 0.9
+(:func:`paper_repro.metrics.largest_piece_share`): whether the grid holds whole shapes.
 """
 
 from __future__ import annotations
@@ -19,19 +24,31 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from paper_repro import geometry
-from paper_repro.data.build import build_dataset
-from paper_repro.data.procedural import CATEGORIES, make_shape
+from paper_repro.config import CATEGORIES
+from paper_repro.data import build_dataset, load_split, make_shape
+from paper_repro.mesh import field_to_mesh
+from paper_repro.metrics import largest_piece_share
 
 
 def per_shape_seconds(category: str, resolution: int, n: int = 3) -> float:
     """Mean seconds of generate + normalise + SDF for one shape, in this process."""
     start = time.perf_counter()
     for i in range(n):
-        shape = make_shape(category, 1000 + i)
+        shape = make_shape(category, 1000 + i, resolution=resolution)
         vertices, _ = geometry.normalize_mesh(shape.vertices)
         geometry.mesh_to_sdf(vertices, shape.faces, resolution)
     return (time.perf_counter() - start) / n
+
+
+def piece_shares(dataset, category: str) -> dict:
+    """Median largest-piece share and fraction of shapes >= 0.9 over every stored field."""
+    shares = np.array([largest_piece_share(field_to_mesh(np.asarray(f), smooth="none", allow_empty=True))
+                       for f in load_split(dataset, category, "all")])
+    return {"n": int(len(shares)), "median": float(np.median(shares)), "whole": float(np.mean(shares >= 0.9)),
+            "min": float(shares.min())}
 
 
 def main() -> None:
@@ -39,6 +56,7 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=8, help="shapes per class (default 8, i.e. 24 shapes)")
     parser.add_argument("--resolutions", default="32,64")
     parser.add_argument("--workers", type=int, default=None, help="default: all cores")
+    parser.add_argument("--pieces", action="store_true", help="also measure the largest-piece share of the data")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     workers = args.workers or len(os.sched_getaffinity(0))
@@ -48,10 +66,11 @@ def main() -> None:
             start = time.perf_counter()
             report = build_dataset("procedural", CATEGORIES, r, args.count, tmp, workers=workers, progress=False)
             seconds = time.perf_counter() - start
+            pieces = {c: piece_shares(tmp, c) for c in CATEGORIES} if args.pieces else None
         n = sum(c.total for c in report.classes.values())
         one = {c: per_shape_seconds(c, r) for c in CATEGORIES}
         rows.append({"resolution": r, "shapes": n, "ok": report.ok, "workers": workers, "seconds": seconds,
-                     "shapes_per_minute": 60 * n / seconds, "seconds_per_shape_1proc": one})
+                     "shapes_per_minute": 60 * n / seconds, "seconds_per_shape_1proc": one, "pieces": pieces})
     print(f"\nprocedural dataset build, {platform.processor() or platform.machine()}, {os.cpu_count()} cores\n")
     print("| R | shapes | workers | wall s | shapes / min | 1-process s/shape: chair, table, car |")
     print("|---|---|---|---|---|---|")
@@ -59,6 +78,13 @@ def main() -> None:
         one = ", ".join(f"{row['seconds_per_shape_1proc'][c]:.2f}" for c in CATEGORIES)
         print(f"| {row['resolution']} | {row['shapes']} | {row['workers']} | {row['seconds']:.1f} | "
               f"{row['shapes_per_minute']:.0f} | {one} |")
+    if args.pieces:
+        print("\nshare of surface area in the largest piece (marching cubes of the stored SDF, unsmoothed)\n")
+        print("| R | class | shapes | median | shapes >= 0.9 | min |")
+        print("|---|---|---|---|---|---|")
+        for row in rows:
+            for c, p in row["pieces"].items():
+                print(f"| {row['resolution']} | {c} | {p['n']} | {p['median']:.3f} | {p['whole']:.3f} | {p['min']:.3f} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
 

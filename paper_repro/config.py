@@ -15,6 +15,7 @@ Example
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import types
 import typing
@@ -183,6 +184,12 @@ class Profile:
     train: TrainConfig = field(default_factory=TrainConfig)
 
     def __post_init__(self) -> None:
+        for key, value, lo, hi, closed_hi in _numeric_bounds(self):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= lo
+                    and (value <= hi if closed_hi else value < hi)):
+                bracket = "]" if closed_hi else ")"
+                raise ConfigError(f"profile {self.name!r}: {key} must be a finite number in [{lo:g}, {hi:g}{bracket}, "
+                                  f"got {value!r}")
         r = self.data.resolution
         for name in ("lfg", "voxel"):
             g = getattr(self, name)
@@ -199,6 +206,34 @@ class Profile:
             raise ConfigError(f"profile {self.name!r}: unknown spectral.mask {self.spectral.mask!r}")
         if abs(sum(self.data.split) - 1.0) > 1e-6:
             raise ConfigError(f"profile {self.name!r}: data.split must sum to 1, got {self.data.split}")
+
+
+def _numeric_bounds(p: "Profile"):
+    """``(key, value, low, high, high_included)`` of every numeric setting with a range: checked
+    when a profile is made, so a bad value is one line naming the key, not a crash hours later."""
+    inf = math.inf
+    t, d, h = p.train, p.data, p.hfg
+    rows = [
+        ("data.resolution", d.resolution, 8, 512, True), ("data.count", d.count, 1, inf, False),
+        ("data.padding", d.padding, 0.0, 0.45, False), ("data.truncation", d.truncation, 1e-6, inf, False),
+        ("train.batch_size", t.batch_size, 1, inf, False), ("train.steps", t.steps, 1, inf, False),
+        ("train.lr_g", t.lr_g, 1e-12, inf, False), ("train.lr_d", t.lr_d, 1e-12, inf, False),
+        ("train.beta1", t.beta1, 0.0, 1.0, False), ("train.beta2", t.beta2, 0.0, 1.0, False),
+        ("train.d_skip_accuracy", t.d_skip_accuracy, 0.0, 1.0, True), ("train.l1_lambda", t.l1_lambda, 0.0, inf, False),
+        ("train.checkpoint_every", t.checkpoint_every, 1, inf, False), ("train.log_every", t.log_every, 1, inf, False),
+        ("train.num_threads", t.num_threads, 0, inf, False), ("train.seed", t.seed, 0, inf, False),
+        ("data.seed", d.seed, 0, inf, False),
+        ("hfg.base_channels", h.base_channels, 1, inf, False), ("hfg.max_channels", h.max_channels, h.base_channels, inf, False),
+        ("hfg.depth", h.depth, 1, inf, False), ("hfg.kernel_size", h.kernel_size, 1, inf, False),
+        ("hfg.dropout", h.dropout, 0.0, 1.0, False), ("hfg.disc_channels", h.disc_channels, 1, inf, False),
+        ("hfg.disc_layers", h.disc_layers, 1, inf, False),
+    ]
+    rows += [(f"data.split[{i}]", f, 0.0, 1.0, True) for i, f in enumerate(d.split)]
+    for name in ("lfg", "voxel"):
+        g = getattr(p, name)
+        rows += [(f"{name}.z_dim", g.z_dim, 1, inf, False), (f"{name}.kernel_size", g.kernel_size, 1, inf, False)]
+        rows += [(f"{name}.channels[{i}]", c, 1, inf, False) for i, c in enumerate(g.channels)]
+    return rows
 
 
 #: Named profiles shipped in ``configs/``.

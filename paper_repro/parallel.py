@@ -2,7 +2,10 @@
 
 Workers are started with ``spawn`` (never ``fork``: a caller may hold torch or OpenMP
 threads), use one thread each (one process per core already), and die with their parent, so
-that a ``kill -9`` of the command leaves no orphaned workers behind.
+that a ``kill -9`` of the command leaves no orphaned workers behind. They ignore Ctrl-C
+(SIGINT reaches the whole process group): the parent stops submitting work and waits for
+the shapes in flight, whose writes then complete atomically, instead of every worker dying
+mid-write with a traceback.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ def _die_with_parent() -> None:
 def _worker_init(parent: int) -> None:
     for var in _THREAD_VARS:
         os.environ[var] = "1"
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
     if os.getppid() != parent:  # the parent died before the death signal was armed
         os._exit(1)

@@ -58,3 +58,13 @@ def test_overrides_apply():
     p = load_profile("smoke", train={"steps": 7})
     assert p.train.steps == 7 and p.train.batch_size == load_profile("smoke").train.batch_size
     assert load_profile("cpu", lfg={"channels": [128, 64, 32]}).lfg.channels == (128, 64, 32)
+
+
+@pytest.mark.parametrize("section, key, value", [
+    ("train", "checkpoint_every", 0), ("train", "log_every", 0), ("train", "batch_size", 0),
+    ("train", "lr_g", float("nan")), ("train", "lr_d", float("inf")), ("train", "beta1", 1.0),
+    ("data", "padding", 0.7), ("data", "resolution", 1024), ("data", "count", 0), ("hfg", "dropout", 1.0),
+])
+def test_out_of_range_values_are_refused_naming_the_key(section, key, value):
+    with pytest.raises(ConfigError, match=rf"{section}\.{key} must be a finite number in"):
+        load_profile("smoke", **{section: {key: value}})

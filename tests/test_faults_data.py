@@ -293,3 +293,35 @@ def test_missing_mesh_folder_is_an_error(tmp_path, capsys):
     assert main(["data", "--source", "meshes", "--meshes", str(tmp_path / "nope"), "--class", "x",
                  "--resolution", str(R), "--out", str(tmp_path / "o")]) == 2
     assert "no such folder" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------ said, not hidden
+
+
+def test_huge_coordinates_are_named_not_called_degenerate():
+    from paper_repro.geometry import MeshError, validate_mesh
+
+    v = np.array([[0, 0, 0], [1e300, 0, 0], [0, 1e300, 0], [0, 0, 1e300]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    with pytest.raises(MeshError, match="coordinates up to 1e\\+300"):
+        validate_mesh(v, f, "big.obj")
+
+
+def test_reasons_name_the_file_relative_to_a_relative_root(tmp_path, monkeypatch, capsys):
+    from paper_repro.data import shapenet
+
+    root = tmp_path / "sn"
+    bad = root / shapenet.SYNSETS["chair"] / "m1" / "model.obj"
+    bad.parent.mkdir(parents=True)
+    bad.write_bytes(b"\x00\xff garbage")
+    (root / shapenet.SYNSETS["chair"] / "m2" / "model.obj").mkdir(parents=True)  # a folder named model.obj
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "ds"
+    assert main(["data", "--source", "shapenet", "--shapenet-root", "sn", "--classes", "chair", "--resolution", str(R),
+                 "--workers", "1", "--no-progress", "--out", str(out)]) == 1  # nothing could be built
+    manifest = load_manifest(out, "chair")
+    reasons = {e["id"]: e["reason"] for e in manifest["shapes"]}
+    assert set(reasons) == {"m1", "m2"}  # neither left out without a word
+    for mid, reason in reasons.items():
+        assert reason.startswith(f"{shapenet.SYNSETS['chair']}/{mid}/model.obj"), reason
+        assert str(tmp_path) not in reason

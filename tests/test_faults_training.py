@@ -275,3 +275,15 @@ def test_disk_full_at_fsync_keeps_the_previous_checkpoint(run, dataset, monkeypa
     after = snapshot(run)
     assert after[CHECKPOINT_NAME] == before[CHECKPOINT_NAME] and after[WEIGHTS_NAME] == before[WEIGHTS_NAME]
     assert not [p for p in run.iterdir() if p.name.startswith(".")]
+
+
+def test_a_checkpoint_with_nan_weights_is_refused(tmp_path):
+    import torch
+
+    from paper_repro.training import CheckpointError, load_module_state
+
+    module = torch.nn.Linear(2, 2)
+    state = {k: v.clone() for k, v in module.state_dict().items()}
+    state["weight"][0, 0] = float("nan")
+    with pytest.raises(CheckpointError, match="NaN or infinite.*weight"):
+        load_module_state(module, state, tmp_path / "generator.pt", "lfg")

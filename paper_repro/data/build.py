@@ -414,8 +414,17 @@ def build_dataset(
         for plan in plans:
             locks.enter_context(folder_lock(plan.class_dir, what="dataset class folder"))
             check_folder(plan, overwrite)
+            _remove_debris(plan.class_dir)
         reports = _build_locked(plans, shard_i, shard_n, workers, truncation, progress)
     return BuildReport(out_dir=out_dir, classes=reports, seconds=time.perf_counter() - start)
+
+
+def _remove_debris(class_dir: Path) -> None:
+    """Delete temporary files a killed writer left (only called while holding the lock, so no
+    live writer owns them)."""
+    for folder in (class_dir, class_dir / paths.SHAPES_DIRNAME):
+        for tmp in folder.glob(".*.tmp") if folder.is_dir() else ():
+            tmp.unlink(missing_ok=True)
 
 
 def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: int, truncation: float,

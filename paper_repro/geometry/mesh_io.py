@@ -28,6 +28,10 @@ class MeshError(ReproError, ValueError):
     """A mesh that cannot become a signed distance field; the message names file and reason."""
 
 
+#: Largest vertex coordinate accepted: squared distances and doubled areas must stay finite.
+_MAX_COORDINATE = 1e100
+
+
 def validate_mesh(vertices: Any, faces: Any, name: str = "<array>") -> tuple[np.ndarray, np.ndarray]:
     """Check a triangle mesh given as arrays and drop its zero-area faces.
 
@@ -66,6 +70,10 @@ def validate_mesh(vertices: Any, faces: Any, name: str = "<array>") -> tuple[np.
     bad = ~np.isfinite(v).all(axis=1)
     if bad.any():
         raise MeshError(f"{name}: {int(bad.sum())} vertices are NaN or infinite (first: vertex {int(np.argmax(bad))})")
+    big = float(np.abs(v).max()) if len(v) else 0.0
+    if big > _MAX_COORDINATE:  # areas would overflow to inf and every face look degenerate
+        raise MeshError(f"{name}: coordinates up to {big:.3g} in magnitude; rescale the mesh (at most "
+                        f"{_MAX_COORDINATE:.0e} is supported)")
     if f.min() < 0 or f.max() >= len(v):
         raise MeshError(
             f"{name}: face indices out of range [0, {len(v)}): min {int(f.min())}, max {int(f.max())}"

@@ -311,6 +311,12 @@ def load_module_state(module: nn.Module, state: Mapping[str, torch.Tensor], path
         raise CheckpointError(
             f"{path}: the {what} weights hold integer tensors where floats are expected: " + ", ".join(not_float[:4])
         )
+    non_finite = [k for k, v in state.items()
+                  if isinstance(v, torch.Tensor) and v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if non_finite:  # would sample NaN fields, reported downstream as shapes "without surface"
+        raise CheckpointError(
+            f"{path}: the {what} weights hold NaN or infinite values (a diverged run?): " + ", ".join(non_finite[:4])
+        )
     if missing or unexpected or shapes:
         parts = []
         if shapes:
