@@ -20,7 +20,7 @@ Layout of the things this project writes (each name below is the only spelling i
 - dataset ``<data>/<source>/r<R>/<class>/``: :data:`SDF_NAME`, :data:`MANIFEST_NAME`,
   ``shapes/`` (:data:`SHAPES_DIRNAME`), the builder's lock :data:`LOCK_NAME`;
 - training run or shipped model ``<run>/``: :data:`CHECKPOINT_NAME` (resumable state),
-  :data:`WEIGHTS_NAME` (generator only, what is shipped), :data:`LOG_NAME`,
+  :data:`WEIGHTS_NAME` (generator only, what is shipped), :data:`LOG_NAME`, :data:`QUALITY_NAME`,
   :data:`CONFIG_NAME`, :data:`COMMAND_NAME`, :data:`LOCK_NAME`;
 - samples ``<out>/``: :data:`LATENTS_NAME`, :data:`SAMPLES_MANIFEST_NAME`;
 - evaluation ``<results>/<profile>/``: :data:`EVALUATION_JSON`, :data:`EVALUATION_MD`.
@@ -53,6 +53,7 @@ __all__ = [
     "CHECKPOINT_NAME",
     "WEIGHTS_NAME",
     "LOG_NAME",
+    "QUALITY_NAME",
     "CONFIG_NAME",
     "COMMAND_NAME",
     "TENSORBOARD_DIRNAME",
@@ -103,6 +104,7 @@ LOCK_NAME = ".lock"  # one writer per dataset class and per run folder
 CHECKPOINT_NAME = "checkpoint.pt"  # full resumable state of a run
 WEIGHTS_NAME = "generator.pt"  # generator weights + metadata only (what is shipped)
 LOG_NAME = "log.csv"
+QUALITY_NAME = "quality.csv"  # sample quality of a run at its checkpoints (evaluation.monitor)
 CONFIG_NAME = "config.yaml"  # resolved profile of a run
 COMMAND_NAME = "command.txt"  # the command line that trained a shipped model
 TENSORBOARD_DIRNAME = "tensorboard"  # TensorBoard events of a run

@@ -6,7 +6,7 @@ import argparse
 
 from ..config import CATEGORIES, ConfigError, check_category
 
-__all__ = ["CLASS_HELP", "class_name", "class_list"]
+__all__ = ["CLASS_HELP", "class_name", "class_list", "non_negative_int"]
 
 CLASS_HELP = (f"shape class: {', '.join(CATEGORIES)}, or the name of a class built from your own meshes "
               "(`paper-repro data --source meshes`)")
@@ -26,3 +26,14 @@ def class_list(text: str) -> list[str]:
     if not names:
         raise argparse.ArgumentTypeError("expected at least one class name")
     return names
+
+
+def non_negative_int(text: str) -> int:
+    """An integer >= 0, as an argparse type."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value

@@ -14,7 +14,7 @@ import os
 import sys
 from pathlib import Path
 
-from .args import CLASS_HELP, class_name
+from .args import CLASS_HELP, class_name, non_negative_int
 
 HELP = "train the LFG, the HFG or the voxel 3D-GAN baseline"
 
@@ -36,18 +36,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data-root", type=Path, default=None, help="root of built datasets (default: data/)")
     parser.add_argument("--dataset-dir", type=Path, default=None, help="a built dataset folder to use as is")
     parser.add_argument("--deterministic", action="store_true", help="torch.use_deterministic_algorithms")
+    parser.add_argument("--monitor", type=non_negative_int, default=32, metavar="N",
+                        help="LFG and voxel: after every checkpoint, mesh N samples of fixed latents and log their "
+                             "largest-piece share to quality.csv (0: off; default 32)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run :func:`~paper_repro.training.train` from parsed arguments."""
     from .. import training  # looked up at call time: tests replace training.train
+    from ..config import load_profile
+    from ..evaluation import SURFACE_LEVELS, QualityMonitor
+    from ..paths import run_dir
 
+    monitor = None
+    if args.monitor and args.kind in SURFACE_LEVELS:
+        profile = load_profile(args.profile)
+        out = args.out if args.out is not None else run_dir(profile.name, args.category, args.kind)
+        monitor = QualityMonitor(args.kind, profile, out, samples=args.monitor, seed=profile.train.seed)
     try:
         result = training.train(args.kind, args.profile, args.category, args.out, device=args.device,
                                 resume=args.resume, dataset_dir=args.dataset_dir, data_root=args.data_root,
                                 steps=args.steps, progress=not args.no_progress, overwrite=args.overwrite,
-                                deterministic=args.deterministic)
+                                deterministic=args.deterministic, on_checkpoint=monitor)
     except (training.TrainingDiverged, training.RunExistsError) as exc:
         print(f"paper-repro train: error: {exc}", file=sys.stderr)
         return 1

@@ -147,7 +147,9 @@ from .report import (
     evaluation_markdown,
 )
 
-from . import loop, report
+from .monitor import QUALITY_COLUMNS, SURFACE_LEVELS, QualityMonitor, read_quality
+
+from . import loop, monitor, report
 
 #: What the modules export, together.
-__all__ = [*loop.__all__, *report.__all__]
+__all__ = [*loop.__all__, *monitor.__all__, *report.__all__]

@@ -18,11 +18,13 @@ import dataclasses
 import hashlib
 import os
 import random
+from typing import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 
 from ..config import ConfigError, Profile, load_profile, profile_to_dict
 from ..data import ensure_dataset, load_manifest, load_split
@@ -101,7 +103,8 @@ def _check_out_dir(out_dir: Path, resume: bool, overwrite: bool) -> None:
 def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_dir: str | os.PathLike, *,
                     category: str = "", manifest_hash: str = "", device: str | torch.device | None = None,
                     resume: bool = False, steps: int | None = None, progress: bool = True,
-                    overwrite: bool = False, deterministic: bool = False) -> TrainResult:
+                    overwrite: bool = False, deterministic: bool = False,
+                    on_checkpoint: Callable[[int, nn.Module], None] | None = None) -> TrainResult:
     """Train one model on SDF fields held in memory (what :func:`train` calls after loading).
 
     Parameters
@@ -111,6 +114,10 @@ def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_d
     fields : (N, R, R, R) float32 raw signed distances (positive inside), ``R =
         profile.data.resolution``, in the frame of :mod:`paper_repro.grid`.
     out_dir : the run folder (checkpoint, exported weights, config, log).
+    on_checkpoint : called as ``on_checkpoint(step, generator)`` on the main process after
+        every checkpoint is written (and after the last), e.g. an
+        :class:`paper_repro.evaluation.QualityMonitor`; it must not change the generator or
+        draw from the global RNG (the run stays reproducible).
     category, manifest_hash : recorded in the checkpoint; the class also seeds the run.
     device : None for CUDA when present, else the CPU; under ``torchrun`` on CUDA each rank
         takes ``cuda:LOCAL_RANK`` (see :func:`~paper_repro.training.devices.resolve_device`).
@@ -155,12 +162,12 @@ def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_d
     with distributed(device) as ctx:
         return _train(spec, kind, profile, fields, out_dir, ctx, category=category,
                       manifest_hash=manifest_hash, resume=resume, progress=progress, overwrite=overwrite,
-                      deterministic=deterministic)
+                      deterministic=deterministic, on_checkpoint=on_checkpoint)
 
 
 def _train(spec: KindSpec, kind: str, profile: Profile, fields: np.ndarray, out_dir: Path, ctx: DistContext, *,
            category: str, manifest_hash: str, resume: bool, progress: bool, overwrite: bool,
-           deterministic: bool) -> TrainResult:
+           deterministic: bool, on_checkpoint: Callable[[int, nn.Module], None] | None) -> TrainResult:
     tc = profile.train
     if tc.num_threads > 0:
         torch.set_num_threads(tc.num_threads)
@@ -171,11 +178,12 @@ def _train(spec: KindSpec, kind: str, profile: Profile, fields: np.ndarray, out_
     barrier(ctx)  # every rank has checked the folder before rank 0 writes into it
     with run_folder_lock(out_dir, resume=resume, overwrite=overwrite, hold=ctx.is_main):
         return _run(spec, kind, profile, fields, out_dir, ctx, category=category, manifest_hash=manifest_hash,
-                    resume=resume, progress=progress)
+                    resume=resume, progress=progress, on_checkpoint=on_checkpoint)
 
 
 def _run(spec: KindSpec, kind: str, profile: Profile, fields: np.ndarray, out_dir: Path, ctx: DistContext, *,
-         category: str, manifest_hash: str, resume: bool, progress: bool) -> TrainResult:
+         category: str, manifest_hash: str, resume: bool, progress: bool,
+         on_checkpoint: Callable[[int, nn.Module], None] | None) -> TrainResult:
     """The run itself, in a folder this process owns (rank 0) or reads (other ranks)."""
     tc = profile.train
     ckpt_path = out_dir / CHECKPOINT_NAME
@@ -215,6 +223,8 @@ def _run(spec: KindSpec, kind: str, profile: Profile, fields: np.ndarray, out_di
                 "profile": profile_to_dict(profile), **trainer.state_dict(),
                 "world_size": ctx.world_size, "fingerprints": prints,
             })
+            if on_checkpoint is not None:
+                on_checkpoint(trainer.step, trainer.G)
         saved["step"] = trainer.step
 
     log = RunLog(out_dir, start, tc.steps, f"{kind} {category}".strip(), enabled=ctx.is_main, progress=progress)
@@ -265,7 +275,7 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
           device: str | torch.device | None = None, resume: bool = False,
           dataset_dir: str | os.PathLike | None = None, data_root: str | os.PathLike | None = None,
           steps: int | None = None, progress: bool = True, overwrite: bool = False,
-          deterministic: bool = False) -> TrainResult:
+          deterministic: bool = False, on_checkpoint: Callable[[int, nn.Module], None] | None = None) -> TrainResult:
     """Train the LFG, the HFG or the voxel baseline on one class of the built dataset.
 
     Parameters
@@ -280,7 +290,8 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
     dataset_dir : a built dataset folder; default: built if missing by
         :func:`paper_repro.data.build.ensure_dataset` under ``data_root`` (rank 0 builds,
         the other ranks wait).
-    device, resume, steps, progress, overwrite, deterministic : as :func:`train_on_arrays`.
+    device, resume, steps, progress, overwrite, deterministic, on_checkpoint : as
+        :func:`train_on_arrays`.
 
     Returns
     -------
@@ -308,4 +319,4 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
         fields, manifest_hash = _load_dataset(Path(dataset_dir), category, profile.data.resolution)
         return train_on_arrays(kind, profile, fields, out_dir, category=category, manifest_hash=manifest_hash,
                                device=ctx.device, resume=resume, progress=progress, overwrite=overwrite,
-                               deterministic=deterministic)
+                               deterministic=deterministic, on_checkpoint=on_checkpoint)

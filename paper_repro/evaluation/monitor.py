@@ -1,0 +1,106 @@
+"""Sample quality while a model trains: whole shapes from a fixed latent batch, per checkpoint.
+
+:class:`QualityMonitor` is the ``on_checkpoint`` hook of :func:`paper_repro.training.train`:
+after every checkpoint it draws the same ``samples`` latent vectors (seeded apart from the
+training's own draws), runs the generator in eval mode without gradients, meshes each output
+by marching cubes (no smoothing, every piece kept) and appends one row to the run's
+:data:`~paper_repro.paths.QUALITY_NAME`:
+
+``step, samples, largest_piece_median, whole, no_surface, seconds``
+
+with :func:`paper_repro.metrics.largest_piece_share` per sample (``whole`` is the fraction
+of samples with a share of at least 0.9; ``no_surface`` those without a surface, share 0).
+It reads the generator and draws from its own ``torch.Generator`` only, so monitoring changes
+nothing in the run: the same seed gives the same weights with or without it. The raw output
+is measured (the LFG before its low-pass, the voxel baseline's occupancy at 0.5): what the
+generator itself has learnt, at the cost of a few seconds per checkpoint.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..config import Profile
+from ..io import atomic_write_text
+from ..mesh import field_to_mesh
+from ..metrics import largest_piece_share
+from ..models.lfg import sample_z
+from ..paths import QUALITY_NAME
+
+__all__ = ["QUALITY_COLUMNS", "SURFACE_LEVELS", "QualityMonitor", "read_quality"]
+
+QUALITY_COLUMNS = ("step", "samples", "largest_piece_median", "whole", "no_surface", "seconds")
+
+#: Iso level of each latent generator's output: the tanh SDF's zero, the occupancy's half.
+SURFACE_LEVELS = {"lfg": 0.0, "voxel": 0.5}
+
+#: Share of area in the largest piece above which a sample counts as whole.
+WHOLE = 0.9
+
+
+class QualityMonitor:
+    """Largest-piece share of ``samples`` fixed latents, logged at every checkpoint.
+
+    Parameters
+    ----------
+    kind : ``"lfg"`` or ``"voxel"`` (the conditional HFG has no latent to fix).
+    profile : gives the latent size.
+    out_dir : the run folder; rows go to ``out_dir / QUALITY_NAME``.
+    samples : latent vectors per measurement.
+    seed : seed of the fixed latents (the same for every checkpoint and on resume).
+    """
+
+    def __init__(self, kind: str, profile: Profile, out_dir: str | Path, *, samples: int = 32, seed: int = 0) -> None:
+        if kind not in SURFACE_LEVELS:
+            raise ValueError(f"quality monitoring is for latent generators {tuple(SURFACE_LEVELS)}, not {kind!r}")
+        if samples < 1:
+            raise ValueError(f"samples must be >= 1, got {samples}")
+        z_dim = getattr(profile, kind).z_dim
+        self.level = SURFACE_LEVELS[kind]
+        self.path = Path(out_dir) / QUALITY_NAME
+        self.z = sample_z(samples, z_dim, generator=torch.Generator().manual_seed(1_000_003 + int(seed)))  # (n, z)
+
+    def measure(self, generator: nn.Module) -> dict[str, float]:
+        """The quality of ``generator``'s samples of the fixed latents (the module is left as found)."""
+        start = time.perf_counter()
+        was_training = generator.training
+        generator.eval()
+        try:
+            with torch.no_grad():
+                device = next(generator.parameters()).device
+                fields = generator(self.z.to(device)).float().cpu().numpy()[:, 0]  # (n, R, R, R)
+        finally:
+            generator.train(was_training)
+        shares = np.array([largest_piece_share(field_to_mesh(f, self.level, smooth="none", allow_empty=True))
+                           for f in fields])
+        empty = np.array([not ((f > self.level).any() and (f < self.level).any()) for f in fields])
+        return {"samples": len(shares), "largest_piece_median": float(np.median(shares)),
+                "whole": float(np.mean(shares >= WHOLE)), "no_surface": float(np.mean(empty)),
+                "seconds": time.perf_counter() - start}
+
+    def __call__(self, step: int, generator: nn.Module) -> None:
+        """Measure and write the row of ``step``, replacing rows of this step or later (left by a
+        killed run that is now resumed)."""
+        row = {"step": int(step), **self.measure(generator)}
+        kept = [r for r in read_quality(self.path) if r["step"] < step] if self.path.is_file() else []
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=QUALITY_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        for r in [*kept, row]:
+            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+        atomic_write_text(self.path, buf.getvalue())
+
+
+def read_quality(path: str | Path) -> list[dict]:
+    """The rows of a :data:`~paper_repro.paths.QUALITY_NAME` file (numbers parsed), by step."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = [{k: (int(v) if k in ("step", "samples") else float(v)) for k, v in r.items()}
+                for r in csv.DictReader(fh)]
+    return sorted(rows, key=lambda r: r["step"])
