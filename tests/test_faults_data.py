@@ -325,3 +325,13 @@ def test_reasons_name_the_file_relative_to_a_relative_root(tmp_path, monkeypatch
     for mid, reason in reasons.items():
         assert reason.startswith(f"{shapenet.SYNSETS['chair']}/{mid}/model.obj"), reason
         assert str(tmp_path) not in reason
+
+
+def test_training_on_a_dataset_of_another_resolution_is_one_line(tmp_path, capsys):
+    out = tmp_path / "ds"
+    build(out, count=2)  # 16^3
+    assert main(["train", "lfg", "--profile", "cpu", "--class", "chair", "--dataset-dir", str(out),
+                 "--out", str(tmp_path / "run"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "built at 16^3, but the profile needs 32^3" in err[0]
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()
