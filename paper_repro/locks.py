@@ -114,14 +114,14 @@ def _cannot_write(folder: Path, what: str, exc: OSError) -> OutputFolderError:
     return OutputFolderError(f"{what} {folder}: cannot write into it ({exc.strerror})")
 
 
-def lock_holder(folder: str | os.PathLike) -> int | None:
-    """The PID written in ``folder``'s lock file, or None (no file, or no PID in it).
+def lock_holder(folder: str | os.PathLike, name: str = LOCK_NAME) -> int | None:
+    """The PID written in ``folder``'s lock file ``name``, or None (no file, or no PID in it).
 
     The PID says who took the lock last; whether that process still holds it is what
     :func:`folder_lock` finds out.
     """
     try:
-        text = (Path(folder) / LOCK_NAME).read_text().strip()
+        text = (Path(folder) / name).read_text().strip()
     except OSError:
         return None
     return int(text) if text.isdigit() else None
@@ -135,7 +135,7 @@ def _open_locked(path: Path, folder: Path, what: str) -> int:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            pid = lock_holder(folder)
+            pid = lock_holder(folder, path.name)
             holder = f"process {pid}" if pid is not None else "another process"
             raise FolderLockedError(
                 f"{what} {folder} is in use: {holder} is writing into it (lock {path}); wait for it to "
@@ -153,18 +153,20 @@ def _open_locked(path: Path, folder: Path, what: str) -> int:
 
 
 @contextlib.contextmanager
-def folder_lock(folder: str | os.PathLike, what: str = "output folder") -> Iterator[Path]:
+def folder_lock(folder: str | os.PathLike, what: str = "output folder", name: str = LOCK_NAME) -> Iterator[Path]:
     """Hold ``folder``'s lock (creating the folder) for the duration of the ``with`` block.
 
     Parameters
     ----------
     folder : the folder to own; created with its parents if missing.
     what : how messages name it (e.g. ``"run folder"``, ``"dataset"``).
+    name : the lock file's name: writers of disjoint parts of one folder (the shards of a
+        dataset build) each lock their own name.
 
     Yields
     ------
     Path
-        The lock file, ``folder / LOCK_NAME``, which holds this process's PID.
+        The lock file, ``folder / name``, which holds this process's PID.
 
     Raises
     ------
@@ -175,7 +177,7 @@ def folder_lock(folder: str | os.PathLike, what: str = "output folder") -> Itera
         the folder or its lock file cannot be created.
     """
     folder = make_folder(folder, what)
-    path = folder / LOCK_NAME
+    path = folder / name
     try:
         fd = _open_locked(path, folder, what)
     except OSError as exc:

@@ -335,3 +335,15 @@ def test_training_on_a_dataset_of_another_resolution_is_one_line(tmp_path, capsy
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "built at 16^3, but the profile needs 32^3" in err[0]
     assert not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
+def test_shards_of_one_class_may_build_at_once(tmp_path):
+    # A cluster array: shard 0/2 is still running (holds its lock) when shard 1/2 starts.
+    out = tmp_path / "ds"
+    with folder_lock(out / "chair", what="dataset class folder", name=f"{paths.LOCK_NAME}.shard-0-of-2"):
+        second = build(out, count=4, shard="1/2")
+        assert second.classes["chair"].built == 2 and not second.complete
+        with pytest.raises(FolderLockedError, match=str(os.getpid())):
+            build(out, count=4, shard="0/2")  # the same shard twice is refused
+    first = build(out, count=4, shard="0/2")  # the first shard finishes and merges
+    assert first.complete and load_manifest(out, "chair")["n_ok"] == 4

@@ -412,9 +412,13 @@ def build_dataset(
     plans = [plan_class(source, c, resolution, count, out_dir, seed, padding, split, root) for c in categories]
     with contextlib.ExitStack() as locks:
         for plan in plans:
-            locks.enter_context(folder_lock(plan.class_dir, what="dataset class folder"))
+            # One writer per shard of a class folder: shards build disjoint shapes, so they may
+            # run at once (a cluster array); the last to finish merges, atomically.
+            name = paths.LOCK_NAME if shard_n == 1 else f"{paths.LOCK_NAME}.shard-{shard_i}-of-{shard_n}"
+            locks.enter_context(folder_lock(plan.class_dir, what="dataset class folder", name=name))
             check_folder(plan, overwrite)
-            _remove_debris(plan.class_dir)
+            if shard_n == 1:
+                _remove_debris(plan.class_dir)  # concurrent shards may own temp files
         reports = _build_locked(plans, shard_i, shard_n, workers, truncation, progress)
     return BuildReport(out_dir=out_dir, classes=reports, seconds=time.perf_counter() - start)
 
