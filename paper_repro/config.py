@@ -77,7 +77,8 @@ class DataConfig:
 
     Attributes
     ----------
-    source : "procedural" or "shapenet".
+    source : "procedural", "shapenet" (``$PAPER_REPRO_SHAPENET``) or "meshes" (a class built
+        from your own folder with ``paper-repro data --source meshes``).
     resolution : grid resolution ``R`` of the SDF (paper: 64).
     count : shapes per class built from the procedural source.
     padding : :func:`paper_repro.geometry.normalize_mesh` scales the longest bounding-box
@@ -202,6 +203,9 @@ class Profile:
             raise ConfigError(f"profile {self.name!r}: data.resolution {r} is not divisible by 2**hfg.depth")
         if not 0 < self.spectral.cutoff < r // 2:
             raise ConfigError(f"profile {self.name!r}: spectral.cutoff must be in (0, {r // 2})")
+        if self.data.source not in ("procedural", "shapenet", "meshes"):
+            raise ConfigError(f"profile {self.name!r}: unknown data.source {self.data.source!r} "
+                              "(known: procedural, shapenet, meshes)")
         if self.spectral.mask not in ("box", "sphere", "box_asym", "gaussian"):
             raise ConfigError(f"profile {self.name!r}: unknown spectral.mask {self.spectral.mask!r}")
         if abs(sum(self.data.split) - 1.0) > 1e-6:

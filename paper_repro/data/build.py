@@ -204,12 +204,14 @@ def _build_one(task: ShapeTask) -> dict:
             reason = f"{label}: {reason}"
         record.update(status="skipped", reason=reason, normalization=None)
         sdf = None
+    target = task.npy if sdf is not None else task.record_path
     try:
         if sdf is not None:
             atomic_save_npy(task.npy, np.ascontiguousarray(sdf))
+        target = task.record_path
         atomic_write_json(task.record_path, record)
     except OSError as exc:  # disk full, file-size limit, permission: the environment's fault
-        return {**record, "status": "failed", "reason": f"cannot write {exc.filename or task.record_path}: {exc.strerror or exc}"}
+        return {**record, "status": "failed", "reason": f"cannot write {target}: {exc.strerror or exc}"}
     return record
 
 
