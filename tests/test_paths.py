@@ -63,7 +63,7 @@ def test_paths_is_the_only_spelling(name):
 
 
 def test_nothing_reads_outside_the_repository():
-    # A clone stands alone: no module, test, notebook or benchmark reaches for ../shared.
+    # A clone stands alone: no module, test, notebook or benchmark reaches for a sibling folder.
     roots = ["paper_repro", "tests", "notebooks", "bench"]
     needle = re.compile(r"\.\./shared|parent\s*/\s*['\"]shared['\"]")
     offenders = [str(p) for r in roots for p in (paths.REPO_ROOT / r).rglob("*")
