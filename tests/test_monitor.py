@@ -68,3 +68,15 @@ def test_a_resumed_run_replaces_the_rows_of_the_steps_it_redoes(tmp_path):
     monitor(4, Constant(np.full((R, R, R), -1.0)))  # resumed from step 2: step 4 is measured again
     rows = read_quality(out / QUALITY_NAME)
     assert [r["step"] for r in rows] == [2, 4] and rows[1]["no_surface"] == 1.0
+
+
+def test_quality_curves_figure(tmp_path):
+    from paper_repro.figures import quality_curves
+
+    monitor = QualityMonitor("lfg", SMOKE, tmp_path / "run", samples=2)
+    for step in (2, 4):
+        monitor(step, Constant(sphere_sdf(R, 0.3)))
+    fig = quality_curves({"chair": tmp_path / "run"}, title="t")
+    lines = [ax.get_lines() for ax in fig.axes]
+    assert len(fig.axes) == 2 and all(len(ls) == 1 for ls in lines)
+    assert list(lines[1][0].get_xdata()) == [2, 4] and list(lines[1][0].get_ydata()) == [1.0, 1.0]

@@ -27,7 +27,7 @@ from .results import (
     surface_comparison_figure,
 )
 from .save import EXPECTED_FIGURES, save_figure
-from .training import training_curves
+from .training import quality_curves, training_curves
 
 from .layout import AXIS_NAMES, EXTENT, plane, signed_range, draw_signed, signed_colorbar, label_plane, bare_axis, image_axis, mark_cutoff
 from . import evaluation, geometry, layout, results, save, training

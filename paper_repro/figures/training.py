@@ -1,7 +1,9 @@
-"""Figure of paper Sec. 4 (training): the curves of one or more runs, read from their logs.
+"""Figures of paper Sec. 4 (training): the curves of one or more runs, read from their logs.
 
 A run's log is the ``log.csv`` that :mod:`paper_repro.training` writes in its run folder
-(columns :data:`paper_repro.training.LOG_COLUMNS`, one row per logged generator step).
+(columns :data:`paper_repro.training.LOG_COLUMNS`, one row per logged generator step); its
+``quality.csv`` (:class:`paper_repro.evaluation.QualityMonitor`, one row per checkpoint) says
+how whole the samples of fixed latents are.
 """
 
 from __future__ import annotations
@@ -13,9 +15,10 @@ from typing import Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..paths import LOG_NAME
+from ..evaluation.monitor import read_quality
+from ..paths import LOG_NAME, QUALITY_NAME
 
-__all__ = ["training_curves"]
+__all__ = ["training_curves", "quality_curves"]
 
 
 def _read_log(path: str | Path) -> dict[str, np.ndarray]:
@@ -76,6 +79,35 @@ def training_curves(logs: Mapping[str, str | Path], *, window: int = 20, title: 
     acc = [k for k, _ in panels].index("d_acc")
     axes[acc].axhline(0.8, color="grey", ls="--", lw=0.8, label="skip threshold")
     axes[acc].legend(fontsize=8)
+    axes[0].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def quality_curves(runs: Mapping[str, str | Path], *, title: str | None = None) -> Figure:
+    """How whole a run's samples are as it trains: one line per run and measure.
+
+    Parameters
+    ----------
+    runs : run label -> its run folder (holding ``quality.csv``) or the CSV itself.
+    title : figure title.
+
+    Panels: the median share of surface area in the largest connected piece, and the fraction
+    of samples that are whole (share >= 0.9), against the generator step.
+    """
+    fig = Figure(figsize=(7.6, 3.2), layout="constrained")
+    axes = fig.subplots(1, 2)
+    for label, p in runs.items():
+        path = Path(p) / QUALITY_NAME if Path(p).is_dir() else Path(p)
+        rows = read_quality(path)
+        steps = [r["step"] for r in rows]
+        for ax, key in zip(axes, ("largest_piece_median", "whole")):
+            ax.plot(steps, [r[key] for r in rows], marker=".", label=label)
+    for ax, name in zip(axes, ("largest piece: median share of area", "whole: samples with share >= 0.9")):
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("generator step")
+        ax.set_ylim(-0.02, 1.02)
     axes[0].legend(fontsize=8)
     if title:
         fig.suptitle(title)
