@@ -52,9 +52,10 @@ SOURCES = ("procedural", "shapenet", "meshes")
 #: Accepted grid resolutions.
 MIN_RESOLUTION, MAX_RESOLUTION = 8, 512
 
-#: Peak bytes per grid cell of one worker building one shape (measured with bench/sdf.py at
-#: 64^3 and 128^3, rounded up): the build is refused up front when the workers would not fit.
-BYTES_PER_VOXEL = 160
+#: Peak bytes per grid cell of one worker building one shape: bench/sdf.py measured 937 MiB
+#: at 128^3 on a 375k-face mesh (about 470 per cell; at 64^3 the mesh itself dominates). The
+#: build is refused up front when the workers would not fit.
+BYTES_PER_VOXEL = 480
 
 def assign_split(category: str, shape_id: str, seed: int, fractions: Sequence[float] = DataConfig.split) -> str:
     """Deterministic split of one shape: a seeded SHA-256 of ``(category, shape_id)``.
