@@ -36,5 +36,6 @@ for item in $order; do
   ship="checkpoints/$profile/$category/$kind"
   mkdir -p "$ship"
   cp "$run/generator.pt" "$run/config.yaml" "$run/log.csv" "$ship/"
+  [ -f "$run/quality.csv" ] && cp "$run/quality.csv" "$ship/"
   echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR${steps:+ --steps $steps}" > "$ship/command.txt"
 done

@@ -5,6 +5,12 @@
 data:
   resolution: 64
   count: 2048
+  # The paper does not state its SDF scaling. 2 voxels of the grid, as chosen by measurement
+  # at the cpu profile (README, "Scaling for tanh"); not measured at 64^3.
+  truncation: 0.03125
+# The voxel baseline as Wu et al. trained it: their rates (the defaults) and batch 100.
+voxel_train:
+  batch_size: 100
 train:
   batch_size: 32
   steps: 20000

@@ -31,11 +31,13 @@ from .paths import CONFIGS_DIR
 __all__ = [
     "CATEGORIES",
     "check_category",
+    "classes_for",
     "DataConfig",
     "SpectralConfig",
     "GeneratorConfig",
     "HFGConfig",
     "TrainConfig",
+    "TrainOverrides",
     "Profile",
     "ConfigError",
     "PROFILES",
@@ -69,6 +71,26 @@ def check_category(name: str) -> str:
         raise ConfigError(f"bad class name {name!r}: use letters, digits, '_', '-' or '.' "
                           "(starting with a letter or digit, at most 64 characters)")
     return name
+
+
+def classes_for(category: str) -> tuple[str, ...]:
+    """The shape classes a run over ``category`` covers.
+
+    Parameters
+    ----------
+    category : ``"all"``, or one class name (e.g. ``"chair"``).
+
+    Returns
+    -------
+    tuple of str
+        :data:`CATEGORIES` for ``"all"``, else ``(category,)``.
+
+    Raises
+    ------
+    ConfigError
+        for a name that cannot name a class (see :func:`check_category`).
+    """
+    return CATEGORIES if category == "all" else (check_category(category),)
 
 
 @dataclass(frozen=True)
@@ -156,6 +178,12 @@ class TrainConfig:
     the discriminator step is skipped while its accuracy on the previous batch exceeds
     ``d_skip_accuracy``. ``l1_lambda`` weighs the HFG's L1 term (original code: 100).
     ``steps`` counts generator updates.
+
+    Two standard GAN stabilisers, off by default (the paper uses neither):
+    ``instance_noise`` is the standard deviation of Gaussian noise added to every
+    discriminator input, real and generated, decaying linearly to 0 at ``steps`` (Sonderby et
+    al. 2017); ``label_smoothing`` is one-sided, the discriminator's target for real samples
+    being ``1 - label_smoothing`` (Salimans et al. 2016).
     """
 
     batch_size: int = 32
@@ -166,6 +194,8 @@ class TrainConfig:
     beta2: float = 0.999
     d_skip_accuracy: float = 0.8
     l1_lambda: float = 100.0
+    instance_noise: float = 0.0
+    label_smoothing: float = 0.0
     checkpoint_every: int = 500
     log_every: int = 10
     seed: int = 0
@@ -173,8 +203,33 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
+class TrainOverrides:
+    """Settings of :class:`TrainConfig` that one model trains with instead (None: as ``train``).
+
+    The voxel baseline follows Wu et al. (2016), "Learning a Probabilistic Latent Space of
+    Object Shapes via 3D Generative-Adversarial Modeling", Sec. 3.3: Adam with beta1 0.5,
+    generator learning rate 0.0025, discriminator 1e-5, the discriminator updated only while
+    its accuracy on the last batch is at most 0.8 (``d_skip_accuracy``, as ours), batch 100.
+    """
+
+    batch_size: int | None = None
+    lr_g: float | None = 2.5e-3
+    lr_d: float | None = 1e-5
+    beta1: float | None = 0.5
+    d_skip_accuracy: float | None = None
+    instance_noise: float | None = None
+    label_smoothing: float | None = None
+
+    def apply(self, train: TrainConfig) -> TrainConfig:
+        """``train`` with every setting given here replaced."""
+        given = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
+        return dataclasses.replace(train, **given)
+
+
+@dataclass(frozen=True)
 class Profile:
-    """Everything one run needs. ``voxel`` configures the Wu et al. 3D-GAN baseline."""
+    """Everything one run needs. ``voxel`` and ``voxel_train`` configure the Wu et al. 3D-GAN
+    baseline (its network, and where its optimisation differs from ``train``)."""
 
     name: str = "paper"
     data: DataConfig = field(default_factory=DataConfig)
@@ -183,6 +238,12 @@ class Profile:
     hfg: HFGConfig = field(default_factory=HFGConfig)
     voxel: GeneratorConfig = field(default_factory=lambda: GeneratorConfig(kernel_size=4))
     train: TrainConfig = field(default_factory=TrainConfig)
+    voxel_train: TrainOverrides = field(default_factory=TrainOverrides)
+
+    def train_for(self, kind: str) -> TrainConfig:
+        """The :class:`TrainConfig` model ``kind`` trains with: ``train``, and for the voxel
+        baseline ``train`` with :attr:`voxel_train` applied."""
+        return self.voxel_train.apply(self.train) if kind == "voxel" else self.train
 
     def __post_init__(self) -> None:
         for key, value, lo, hi, closed_hi in _numeric_bounds(self):
@@ -224,6 +285,8 @@ def _numeric_bounds(p: "Profile"):
         ("train.lr_g", t.lr_g, 1e-12, inf, False), ("train.lr_d", t.lr_d, 1e-12, inf, False),
         ("train.beta1", t.beta1, 0.0, 1.0, False), ("train.beta2", t.beta2, 0.0, 1.0, False),
         ("train.d_skip_accuracy", t.d_skip_accuracy, 0.0, 1.0, True), ("train.l1_lambda", t.l1_lambda, 0.0, inf, False),
+        ("train.instance_noise", t.instance_noise, 0.0, inf, False),
+        ("train.label_smoothing", t.label_smoothing, 0.0, 0.5, True),
         ("train.checkpoint_every", t.checkpoint_every, 1, inf, False), ("train.log_every", t.log_every, 1, inf, False),
         ("train.num_threads", t.num_threads, 0, inf, False), ("train.seed", t.seed, 0, inf, False),
         ("data.seed", d.seed, 0, inf, False),
@@ -233,6 +296,12 @@ def _numeric_bounds(p: "Profile"):
         ("hfg.disc_layers", h.disc_layers, 1, inf, False),
     ]
     rows += [(f"data.split[{i}]", f, 0.0, 1.0, True) for i, f in enumerate(d.split)]
+    v = p.voxel_train
+    rows += [(f"voxel_train.{key}", value, lo, hi, closed) for key, value, lo, hi, closed in (
+        ("batch_size", v.batch_size, 1, inf, False), ("lr_g", v.lr_g, 1e-12, inf, False),
+        ("lr_d", v.lr_d, 1e-12, inf, False), ("beta1", v.beta1, 0.0, 1.0, False),
+        ("d_skip_accuracy", v.d_skip_accuracy, 0.0, 1.0, True), ("instance_noise", v.instance_noise, 0.0, inf, False),
+        ("label_smoothing", v.label_smoothing, 0.0, 0.5, True)) if value is not None]
     for name in ("lfg", "voxel"):
         g = getattr(p, name)
         rows += [(f"{name}.z_dim", g.z_dim, 1, inf, False), (f"{name}.kernel_size", g.kernel_size, 1, inf, False)]

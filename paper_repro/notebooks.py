@@ -1,36 +1,57 @@
-"""Execute the numbered notebooks in order: the engine behind ``make figures``.
+"""Execute the numbered notebooks in order: the engine behind ``make figures`` and
+``make notebooks-html``.
 
 Each notebook takes papermill parameters (``profile``, ``category``, ``seed``, ``train``) in
 a cell tagged ``parameters``; the executed copies go to ``build/notebooks/<profile>/`` (not
-in git) and the figures to :func:`paper_repro.paths.figures_dir`.
+in git) and the figures to :func:`paper_repro.paths.figures_dir`. With ``html=True``
+(``--html``) each executed notebook is also written as one static, self-contained HTML page
+under ``build/html/<profile>/`` (:func:`export_html`), with an ``index.html``: the figures are
+embedded images and the interactive views (:func:`paper_repro.render.show`) keep working
+offline.
 
 Usage::
 
     python -m paper_repro.notebooks --profile cpu            # all, in order
     python -m paper_repro.notebooks --profile smoke --only 04 --figures-dir /tmp/figs
+    python -m paper_repro.notebooks --profile cpu --html     # and build/html/cpu/*.html
 """
 
 from __future__ import annotations
 
 import argparse
+import html as html_text
 import os
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .io import atomic_write_text
 from .paths import FIGURES_ENV, NOTEBOOKS_DIR, build_dir
 
-__all__ = ["NotebookRun", "list_notebooks", "run_notebooks", "main"]
+__all__ = ["HTML_DIRNAME", "NotebookRun", "list_notebooks", "run_notebooks", "export_html", "main"]
+
+#: Folder under :func:`~paper_repro.paths.build_dir` of the HTML export: ``<build>/html/<profile>/``.
+HTML_DIRNAME = "html"
+
+# nbconvert's JupyterLab page without what would reach the network for nothing: require.js
+# (only ipywidgets need it; the views here are plain scripts) and, unless a markdown cell has
+# TeX, MathJax. The page then loads nothing from a CDN.
+_OFFLINE_TEMPLATE = """{%- extends 'lab/index.html.j2' -%}
+{%- block html_head_js_requirejs -%}{%- endblock html_head_js_requirejs -%}
+{%- block html_head_js_mathjax -%}{%- if resources.needs_math -%}{{ super() }}{%- endif -%}{%- endblock html_head_js_mathjax -%}
+"""
 
 
 @dataclass(frozen=True)
 class NotebookRun:
-    """One executed notebook: its source, the executed copy, and the wall time in seconds."""
+    """One executed notebook: its source, the executed copy, the wall time in seconds, and its
+    HTML page (None unless exported)."""
 
     source: Path
     output: Path
     seconds: float
+    html: Path | None = None
 
 
 def list_notebooks(only: list[str] | None = None) -> list[Path]:
@@ -51,6 +72,8 @@ def run_notebooks(
     parameters: dict | None = None,
     out_dir: Path | None = None,
     figures_dir: Path | None = None,
+    html: bool = False,
+    html_dir: Path | None = None,
     timeout: int = 3600,
     log=print,
 ) -> list[NotebookRun]:
@@ -63,11 +86,15 @@ def run_notebooks(
     parameters : extra papermill parameters (``category``, ``seed``, ``train``).
     out_dir : where executed copies go (default ``build/notebooks/<profile>``).
     figures_dir : overrides ``$PAPER_REPRO_FIGURES`` for the kernels.
+    html : also write each executed notebook as a static HTML page (:func:`export_html`),
+        and an ``index.html`` of the pages.
+    html_dir : where the pages go (default ``build/html/<profile>``).
     """
     import papermill
 
     out_dir = Path(out_dir) if out_dir is not None else build_dir() / "notebooks" / profile
     out_dir.mkdir(parents=True, exist_ok=True)
+    html_dir = Path(html_dir) if html_dir is not None else build_dir() / HTML_DIRNAME / profile
     params = {"profile": profile, **(parameters or {})}
     saved_env = os.environ.get(FIGURES_ENV)
     if figures_dir is not None:
@@ -81,8 +108,11 @@ def run_notebooks(
                 str(book), str(target), parameters=params, cwd=str(NOTEBOOKS_DIR),
                 kernel_name="python3", progress_bar=False, execution_timeout=timeout,
             )
-            runs.append(NotebookRun(book, target, time.perf_counter() - start))
-            log(f"{book.name:<32s} {runs[-1].seconds:7.1f} s")
+            seconds = time.perf_counter() - start
+            page = export_html(target, html_dir / f"{book.stem}.html") if html else None
+            runs.append(NotebookRun(book, target, seconds, page))
+            size = f"  {page.stat().st_size / 1e6:6.2f} MB html" if page else ""
+            log(f"{book.name:<32s} {seconds:7.1f} s{size}")
     finally:
         if figures_dir is not None:
             if saved_env is None:
@@ -90,7 +120,52 @@ def run_notebooks(
             else:
                 os.environ[FIGURES_ENV] = saved_env
     log(f"{'total':<32s} {sum(r.seconds for r in runs):7.1f} s")
+    if html and runs:
+        index = _write_index(html_dir, profile, runs)
+        total = sum(r.html.stat().st_size for r in runs) + index.stat().st_size
+        log(f"html pages in {html_dir}: {total / 1e6:.2f} MB")
     return runs
+
+
+def export_html(notebook: Path, target: Path) -> Path:
+    """Write an executed notebook as one static HTML page (nbconvert's JupyterLab look).
+
+    The page is self-contained: figures are the outputs' PNGs, inline as base64 (as are images
+    in markdown), and interactive views (:func:`paper_repro.render.show`) are inline scripts.
+    It loads nothing from the network (nbconvert's require.js is left out; MathJax is kept
+    only for notebooks with TeX in their markdown).
+
+    Returns
+    -------
+    Path
+        ``target``, written atomically.
+    """
+    import jinja2
+    import nbformat
+    from nbconvert import HTMLExporter
+
+    nb = nbformat.read(notebook, as_version=4)
+    exporter = HTMLExporter(template_name="lab", template_file="offline.html.j2", embed_images=True,
+                            extra_loaders=[jinja2.DictLoader({"offline.html.j2": _OFFLINE_TEMPLATE})])
+    needs_math = any("$" in cell.source for cell in nb.cells if cell.cell_type == "markdown")
+    body, _ = exporter.from_notebook_node(nb, resources={"needs_math": needs_math})
+    return atomic_write_text(target, body)
+
+
+def _write_index(html_dir: Path, profile: str, runs: list[NotebookRun]) -> Path:
+    """``index.html``: a link to every page, titled by the notebook's first heading."""
+    import nbformat
+
+    items = []
+    for run in runs:
+        first = nbformat.read(run.output, as_version=4).cells[0].source.splitlines()
+        title = first[0].lstrip("# ").strip() if first else run.source.stem
+        items.append(f'<li><a href="{run.html.name}">{html_text.escape(title)}</a> '
+                     f"({run.html.stat().st_size / 1e6:.2f} MB)</li>")
+    page = (f'<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>paper_repro notebooks ({profile})</title>'
+            f"</head>\n<body><h1>paper_repro notebooks, profile <code>{profile}</code></h1>\n<ul>\n"
+            + "\n".join(items) + "\n</ul></body></html>\n")
+    return atomic_write_text(html_dir / "index.html", page)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,12 +175,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train", action="store_true", help="train instead of loading shipped checkpoints")
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--figures-dir", type=Path, default=None)
+    parser.add_argument("--html", action="store_true",
+                        help=f"also write each executed notebook as HTML under build/{HTML_DIRNAME}/<profile>/")
     args = parser.parse_args(argv)
     params = {"train": bool(args.train)}
     if args.seed is not None:
         params["seed"] = args.seed
     try:
-        run_notebooks(args.profile, only=args.only, parameters=params, figures_dir=args.figures_dir)
+        run_notebooks(args.profile, only=args.only, parameters=params, figures_dir=args.figures_dir, html=args.html)
     except Exception as exc:  # papermill raises PapermillExecutionError naming the cell
         print(f"notebook run failed: {exc}", file=sys.stderr)
         return 1

@@ -131,6 +131,21 @@ def test_resume_under_another_profile_is_rejected(run_dir, tmp_path):
     wider = dataclasses.replace(SMOKE, lfg=dataclasses.replace(SMOKE.lfg, channels=(32, 8)))
     with pytest.raises(CheckpointError, match=r"different profile.*lfg\.channels: \[16, 8\] in the checkpoint"):
         check_resumable(ckpt, profile_to_dict(wider), run_dir)
+    # What the LFG's training never reads does not stop it from resuming.
+    retuned = dataclasses.replace(SMOKE, voxel_train=dataclasses.replace(SMOKE.voxel_train, batch_size=64),
+                                  hfg=dataclasses.replace(SMOKE.hfg, depth=1),
+                                  spectral=dataclasses.replace(SMOKE.spectral, cutoff=3))
+    check_resumable(ckpt, profile_to_dict(retuned), run_dir, kind="lfg")
+    with pytest.raises(CheckpointError, match="voxel_train.batch_size"):
+        check_resumable(ckpt, profile_to_dict(retuned), run_dir, kind="voxel")
+    with pytest.raises(CheckpointError, match="spectral.cutoff"):
+        check_resumable(ckpt, profile_to_dict(retuned), run_dir, kind="hfg")
+    rescaled = dataclasses.replace(SMOKE, data=dataclasses.replace(SMOKE.data, truncation=0.1))
+    check_resumable(ckpt, profile_to_dict(rescaled), run_dir, kind="voxel")  # occupancy: no scaling
+    with pytest.raises(CheckpointError, match="data.truncation"):
+        check_resumable(ckpt, profile_to_dict(rescaled), run_dir, kind="lfg")
+    with pytest.raises(CheckpointError, match="lfg.channels"):
+        check_resumable(ckpt, profile_to_dict(wider), run_dir, kind="lfg")
     out = tmp_path / "run"
     shutil.copytree(run_dir, out)
     with pytest.raises(CheckpointError, match="different profile"):

@@ -5,9 +5,11 @@ import dataclasses
 import pytest
 
 from paper_repro.config import (
+    CATEGORIES,
     PROFILES,
     ConfigError,
     Profile,
+    classes_for,
     load_profile,
     profile_from_dict,
     profile_to_dict,
@@ -68,3 +70,11 @@ def test_overrides_apply():
 def test_out_of_range_values_are_refused_naming_the_key(section, key, value):
     with pytest.raises(ConfigError, match=rf"{section}\.{key} must be a finite number in"):
         load_profile("smoke", **{section: {key: value}})
+
+
+def test_classes_for_all_is_every_category_and_one_name_is_itself():
+    assert classes_for("all") == CATEGORIES
+    assert classes_for("chair") == ("chair",)
+    assert classes_for("my_sofa-2") == ("my_sofa-2",)  # any folder-safe class name, not only CATEGORIES
+    with pytest.raises(ConfigError, match="bad class name"):
+        classes_for("../chair")

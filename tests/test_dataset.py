@@ -325,3 +325,16 @@ def test_ensure_dataset_builds_once_then_is_a_no_op(tmp_path):
     assert ensure_dataset(profile, ["table"], root=tmp_path, workers=1, progress=False) == path
     assert manifest.stat().st_mtime_ns == stamp
     assert load_split(path, "table", "all").shape == (2,) + (profile.data.resolution,) * 3
+
+
+def test_one_dataset_serves_every_scaling(tmp_path):
+    """Stored fields are raw distances: profiles that differ only in ``data.truncation`` use the
+    same dataset folder, found complete, with nothing rebuilt or rewritten."""
+    narrow = load_profile("smoke", data={"truncation": 0.125})
+    wide = load_profile("smoke", data={"truncation": 0.5})
+    folder = ensure_dataset(narrow, ["chair"], root=tmp_path, progress=False)
+    manifest = folder / "chair" / "manifest.json"
+    before = (manifest.read_bytes(), manifest.stat().st_mtime_ns)
+    assert ensure_dataset(wide, ["chair"], root=tmp_path, progress=False) == folder
+    assert (manifest.read_bytes(), manifest.stat().st_mtime_ns) == before
+    assert load_manifest(folder, "chair")["scaling"]["applied"] is False

@@ -61,7 +61,7 @@ def test_expected_figures_names_say_which_paper_figure():
     names = [n for group in EXPECTED_FIGURES.values() for n in group]
     assert len(names) == len(set(names)), "a figure name is used twice"
     for name in names:
-        assert name.split("_")[0] in {"fig3", "fig4", "fig5", "fig6", "fig7", "sec3", "sec4", "sec5"}, name
+        assert name.split("_")[0] in {"fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "sec3", "sec4", "sec5"}, name
     assert list(EXPECTED_FIGURES) == sorted(EXPECTED_FIGURES), "notebooks are listed in run order"
 
 

@@ -80,3 +80,19 @@ def test_quality_curves_figure(tmp_path):
     lines = [ax.get_lines() for ax in fig.axes]
     assert len(fig.axes) == 2 and all(len(ls) == 1 for ls in lines)
     assert list(lines[1][0].get_xdata()) == [2, 4] and list(lines[1][0].get_ydata()) == [1.0, 1.0]
+
+
+def test_set_metrics_against_a_reference_show_a_collapse(tmp_path):
+    """One shape for every latent covers one reference shape of four: COV-CD = 1/4; MMD-CD is
+    the mean over references of their Chamfer distance to that sphere, about 2 (r - 0.3)^2
+    plus the point-sampling floor; without a reference the columns are NaN."""
+    radii = (0.18, 0.24, 0.3, 0.36)
+    reference = np.stack([sphere_sdf(R, r) for r in radii])
+    monitor = QualityMonitor("lfg", SMOKE, tmp_path, samples=4, reference=lambda: reference, points=256)
+    collapsed = monitor.measure(Constant(sphere_sdf(R, 0.3)))
+    assert collapsed["cov_cd"] == 0.25
+    analytic = np.mean([2 * (r - 0.3) ** 2 for r in radii])  # 0.0108, concentric spheres
+    assert analytic < collapsed["mmd_cd"] < analytic + 0.006
+    assert collapsed["one_nna_cd"] >= 0.5
+    bare = QualityMonitor("lfg", SMOKE, tmp_path, samples=2).measure(Constant(sphere_sdf(R, 0.3)))
+    assert all(np.isnan(bare[k]) for k in ("mmd_cd", "cov_cd", "one_nna_cd"))

@@ -55,7 +55,10 @@ def test_parameters_cell_first(path):
     tagged = [c for c in cells if "parameters" in c.metadata.get("tags", [])]
     assert len(tagged) == 1 and tagged[0] is cells[0], f"{path.name}: the first code cell must be tagged parameters"
     assigned = {t.id for node in ast.parse(tagged[0].source).body for t in node.targets}
-    assert assigned == PARAMETERS
+    assert "profile" in assigned and assigned <= PARAMETERS, f"{path.name}: {assigned}"
+    later = "\n".join(c.source for c in cells[1:])
+    unused = sorted(n for n in assigned if not re.search(rf"\b{n}\b", later))
+    assert not unused, f"{path.name}: parameters that change nothing: {unused}"
     assert nb.cells[0].cell_type == "markdown", "a notebook opens with its story"
 
 

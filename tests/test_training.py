@@ -96,6 +96,58 @@ def test_gan_loss_matches_hand_computed_bce():
     assert gan_loss(patches, True).item() == pytest.approx(math.log(2))
 
 
+def test_label_smoothing_lowers_only_the_real_target():
+    logits = torch.tensor([0.0, math.log(3.0)])
+    # BCE(l, 0.9) = -(0.9 log s(l) + 0.1 log(1 - s(l))), s(0) = 1/2, s(log 3) = 3/4
+    want = -(0.9 * math.log(0.5) + 0.1 * math.log(0.5) + 0.9 * math.log(0.75) + 0.1 * math.log(0.25)) / 2
+    assert gan_loss(logits, True, smoothing=0.1).item() == pytest.approx(want)
+    assert gan_loss(logits, False, smoothing=0.1).item() == pytest.approx(gan_loss(logits, False).item())
+
+
+def test_voxel_baseline_trains_with_wu_et_al_settings():
+    """The voxel baseline's optimisers take ``voxel_train`` (Wu et al.: G 2.5e-3, D 1e-5, beta1
+    0.5); the LFG and HFG keep ``train``'s; a YAML ``voxel_train`` key overrides one setting."""
+    for kind, (lr_g, lr_d) in {"voxel": (2.5e-3, 1e-5), "lfg": (SMOKE.train.lr_g, SMOKE.train.lr_d)}.items():
+        g, d = build_models(kind, SMOKE)
+        data = KINDS[kind].make_data(random_spheres(4, SMOKE.data.resolution), SMOKE)
+        trainer = Trainer(KINDS[kind], g, d, data, SMOKE, seed=0)
+        assert trainer.opt_g.param_groups[0]["lr"] == lr_g and trainer.opt_d.param_groups[0]["lr"] == lr_d
+        assert trainer.opt_d.param_groups[0]["betas"][0] == 0.5
+    tuned = load_profile("smoke", voxel_train={"batch_size": 6, "instance_noise": 0.1})
+    assert tuned.train_for("voxel").batch_size == 6 and tuned.train_for("voxel").instance_noise == 0.1
+    assert tuned.train_for("voxel").lr_d == 1e-5 and tuned.train_for("lfg") == tuned.train
+    with pytest.raises(ConfigError, match="voxel_train.label_smoothing"):
+        load_profile("smoke", voxel_train={"label_smoothing": 0.7})
+
+
+def test_instance_noise_reaches_the_discriminator_and_decays(fields):
+    """With instance noise the discriminator scores noisy inputs: the first step differs from
+    a noiseless one; at the last step (sigma = 0) real inputs are scored as they are."""
+    seen = []
+
+    class Recorder(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.w = nn.Parameter(torch.zeros(1))
+
+        def forward(self, x):
+            seen.append(x.detach().clone())
+            return x.flatten(1).mean(1) * self.w + self.w
+
+    profile = dataclasses.replace(NOISY, train=dataclasses.replace(NOISY.train, steps=2, batch_size=2))
+    data = KINDS["voxel"].make_data(fields, profile)
+    trainer = Trainer(KINDS["voxel"], TinyG(profile.voxel.z_dim, profile.data.resolution), Recorder(), data,
+                      profile, seed=0)
+    trainer.train_step()
+    reals = [x for x in seen if set(x.unique().tolist()) <= {0.0, 1.0}]
+    assert not reals, "at step 0 every discriminator input carries noise"
+    assert trainer.instance_noise == 0.2
+    seen.clear()
+    trainer.step = profile.train.steps  # sigma_t = 0 from here on
+    trainer.train_step()
+    assert any(set(x.unique().tolist()) <= {0.0, 1.0} for x in seen), "noise decays to 0 at the last step"
+
+
 def test_discriminator_accuracy_counts_right_decisions():
     real = torch.tensor([2.0, -1.0, 0.5])  # 2 right (> 0)
     fake = torch.tensor([-3.0, 1.0, 0.0])  # 1 right (< 0); 0 is undecided, counted wrong
@@ -218,8 +270,18 @@ def test_same_seed_same_weights_other_seed_other_weights(tmp_path, fields):
     assert not torch.equal(a["generator"]["project.weight"], c["generator"]["project.weight"])
 
 
-@pytest.mark.parametrize("kind", ["lfg", "hfg"])
+#: The voxel baseline with both stabilisers on: their random draws must resume exactly too.
+NOISY = dataclasses.replace(SMOKE, voxel_train=dataclasses.replace(SMOKE.voxel_train, instance_noise=0.2,
+                                                                   label_smoothing=0.1))
+
+
+@pytest.mark.parametrize("kind", ["lfg", "hfg", "voxel"])
 def test_killed_and_resumed_run_ends_bit_identical(tmp_path, fields, monkeypatch, kind):
+    profile = NOISY if kind == "voxel" else SMOKE
+
+    def run(kind, out, fields, **kw):
+        return globals()["run"](kind, out, fields, profile=profile, **kw)
+
     straight = run(kind, tmp_path / "straight", fields, steps=4)
 
     class Killed(Exception):
@@ -314,6 +376,12 @@ def test_cli_arguments_reach_train(monkeypatch, tmp_path):
     assert rc == 1
     assert seen["kind"] == "hfg" and seen["category"] == "table" and seen["steps"] == 3 and seen["resume"]
     assert seen["out_dir"] == tmp_path and seen["device"] == "cpu" and seen["progress"] is False
+    assert seen["profile"] == load_profile("smoke")
+    rc = main(["train", "lfg", "--profile", "smoke", "--out", str(tmp_path), "--set", "data.truncation=0.125",
+               "--set", "lfg.channels=[8, 4]", "--no-progress"])
+    assert rc == 1 and seen["profile"].data.truncation == 0.125 and seen["profile"].lfg.channels == (8, 4)
+    for bad in ("truncation=0.1", "data.truncation", "data.nope=1", "data.truncation=-1"):
+        assert main(["train", "lfg", "--profile", "smoke", "--set", bad]) == 2, bad
 
 
 # --------------------------------------------------------------------------- two processes

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+import yaml
+
 from ..config import CATEGORIES, ConfigError, check_category
 
-__all__ = ["CLASS_HELP", "class_name", "class_list", "non_negative_int"]
+__all__ = ["CLASS_HELP", "class_name", "class_list", "non_negative_int", "setting", "settings_overrides"]
 
 CLASS_HELP = (f"shape class: {', '.join(CATEGORIES)}, or the name of a class built from your own meshes "
               "(`paper-repro data --source meshes`)")
@@ -37,3 +39,24 @@ def non_negative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
+
+
+def setting(text: str) -> tuple[list[str], object]:
+    """``SECTION.KEY=VALUE`` (the value read as YAML: ``0.125``, ``[64, 32]``, ``true``), as an
+    argparse type; returns the key path and the value."""
+    key, sep, value = text.partition("=")
+    path = key.strip().split(".")
+    if not sep or len(path) != 2 or not all(path):
+        raise argparse.ArgumentTypeError(f"expected SECTION.KEY=VALUE (e.g. data.truncation=0.125), got {text!r}")
+    try:
+        return path, yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f"{text!r}: the value is not valid YAML") from None
+
+
+def settings_overrides(settings: list[tuple[list[str], object]] | None) -> dict[str, dict[str, object]]:
+    """``--set`` values as the nested overrides :func:`paper_repro.config.load_profile` takes."""
+    out: dict[str, dict[str, object]] = {}
+    for (section, key), value in settings or ():
+        out.setdefault(section, {})[key] = value
+    return out

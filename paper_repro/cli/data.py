@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         source, classes, resolution, count, out, workers=args.workers, shard=args.shard,
         seed=data.seed if args.seed is None else args.seed,
         padding=data.padding if args.padding is None else args.padding,
-        root=root, split=data.split, truncation=data.truncation, overwrite=args.overwrite,
+        root=root, split=data.split, overwrite=args.overwrite,
         progress=not args.no_progress,
     )
     for c in report.classes.values():

@@ -14,7 +14,7 @@ import os
 import sys
 from pathlib import Path
 
-from .args import CLASS_HELP, class_name, non_negative_int
+from .args import CLASS_HELP, class_name, non_negative_int, setting, settings_overrides
 
 HELP = "train the LFG, the HFG or the voxel 3D-GAN baseline"
 
@@ -38,8 +38,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--deterministic", action="store_true", help="torch.use_deterministic_algorithms")
     parser.add_argument("--monitor", type=non_negative_int, default=32, metavar="N",
                         help="LFG and voxel: after every checkpoint, mesh N samples of fixed latents and log their "
-                             "largest-piece share to quality.csv (0: off; default 32)")
+                             "largest-piece share and set metrics against the validation split to quality.csv "
+                             "(0: off; default 32)")
+    parser.add_argument("--set", dest="settings", type=setting, action="append", metavar="SECTION.KEY=VALUE",
+                        help="override one profile setting, e.g. --set data.truncation=0.125 (repeatable; "
+                             "recorded in the run's config.yaml)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _validation_fields(args: argparse.Namespace, profile):
+    """The validation split the quality monitor compares samples with (the dataset is built by
+    then: the monitor first measures after the first checkpoint)."""
+    from ..data import ensure_dataset, load_split
+
+    folder = args.dataset_dir if args.dataset_dir is not None else ensure_dataset(
+        profile, [args.category], root=args.data_root, progress=False)
+    return load_split(folder, args.category, "val", resolution=profile.data.resolution)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,13 +63,14 @@ def run(args: argparse.Namespace) -> int:
     from ..evaluation import SURFACE_LEVELS, QualityMonitor
     from ..paths import run_dir
 
+    profile = load_profile(args.profile, **settings_overrides(args.settings))
     monitor = None
     if args.monitor and args.kind in SURFACE_LEVELS:
-        profile = load_profile(args.profile)
         out = args.out if args.out is not None else run_dir(profile.name, args.category, args.kind)
-        monitor = QualityMonitor(args.kind, profile, out, samples=args.monitor, seed=profile.train.seed)
+        monitor = QualityMonitor(args.kind, profile, out, samples=args.monitor, seed=profile.train.seed,
+                                 reference=lambda: _validation_fields(args, profile))
     try:
-        result = training.train(args.kind, args.profile, args.category, args.out, device=args.device,
+        result = training.train(args.kind, profile, args.category, args.out, device=args.device,
                                 resume=args.resume, dataset_dir=args.dataset_dir, data_root=args.data_root,
                                 steps=args.steps, progress=not args.no_progress, overwrite=args.overwrite,
                                 deterministic=args.deterministic, on_checkpoint=monitor)

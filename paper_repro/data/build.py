@@ -39,7 +39,8 @@ Stored values
 ``float32`` raw signed distances in unit-cube units (positive inside, the grid of
 :mod:`paper_repro.grid`), computed by :func:`paper_repro.geometry.mesh_to_sdf` after
 :func:`paper_repro.geometry.normalize_mesh`. The scaling the generators train on,
-``clip(sdf / truncation, -1, 1)``, is recorded in the manifest, not applied.
+``clip(sdf / truncation, -1, 1)``, is applied when training, with the training profile's
+``data.truncation``: one dataset serves every scaling.
 
 Faults
 ------
@@ -225,16 +226,15 @@ def _done_record(task: ShapeTask) -> dict | None:
     return record
 
 
-def _is_complete(plan: ClassPlan, truncation: float) -> bool:
-    """Whether the plan's class folder holds a merged dataset of the same build, identity and
-    ``truncation`` whose array is present at its recorded size."""
+def _is_complete(plan: ClassPlan) -> bool:
+    """Whether the plan's class folder holds a merged dataset of the same build and identity
+    whose array is present at its recorded size."""
     manifest = read_json(plan.class_dir / paths.MANIFEST_NAME)
     sdf = plan.class_dir / paths.SDF_NAME
     return bool(
         manifest
         and manifest.get("build") == plan.build
         and manifest.get("identity") == plan.identity
-        and manifest.get("scaling", {}).get("truncation") == float(truncation)
         and sdf.is_file()
         and sdf.stat().st_size == (manifest.get("integrity") or {}).get("file_size")
     )
@@ -243,7 +243,7 @@ def _is_complete(plan: ClassPlan, truncation: float) -> bool:
 # ------------------------------------------------------------------------------- merging
 
 
-def _merge(plan: ClassPlan, records: list[dict], truncation: float) -> dict:
+def _merge(plan: ClassPlan, records: list[dict]) -> dict:
     """Write ``sdf.npy`` (rows by split, then index) and then ``manifest.json``.
 
     The array is streamed row by row through a plain file (a class of thousands of 64^3
@@ -299,7 +299,8 @@ def _merge(plan: ClassPlan, records: list[dict], truncation: float) -> dict:
             "symmetry_axis": grid.SYMMETRY_AXIS,
             "sha256": digest.hexdigest(),
         },
-        "scaling": {"formula": "clip(sdf / truncation, -1, 1)", "truncation": float(truncation), "applied": False},
+        "scaling": {"formula": "clip(sdf / truncation, -1, 1)", "applied": False,
+                    "truncation": "the training profile's data.truncation (not part of the dataset)"},
         "splits": bounds,
         "n_ok": len(ordered),
         "n_skipped": len(records) - len(ordered),
@@ -364,7 +365,6 @@ def build_dataset(
     padding: float = 0.05,
     root: str | Path | None = None,
     split: Sequence[float] = DataConfig.split,
-    truncation: float = DataConfig.truncation,
     overwrite: bool = False,
     progress: bool = True,
 ) -> BuildReport:
@@ -386,7 +386,6 @@ def build_dataset(
     padding : passed to :func:`paper_repro.geometry.normalize_mesh`.
     root : the ShapeNetCore tree, or the folder of meshes.
     split : train / val / test fractions (:attr:`paper_repro.config.DataConfig.split`).
-    truncation : recorded in the manifest as the training-time scaling; not applied.
     overwrite : replace a class folder that holds a dataset of other parameters (otherwise
         that is an error).
     progress : show a tqdm bar (skipped shapes are always reported on stderr).
@@ -421,7 +420,7 @@ def build_dataset(
             check_folder(plan, overwrite)
             if shard_n == 1:
                 _remove_debris(plan.class_dir)  # concurrent shards may own temp files
-        reports = _build_locked(plans, shard_i, shard_n, workers, truncation, progress)
+        reports = _build_locked(plans, shard_i, shard_n, workers, progress)
     return BuildReport(out_dir=out_dir, classes=reports, seconds=time.perf_counter() - start)
 
 
@@ -433,13 +432,13 @@ def _remove_debris(class_dir: Path) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: int, truncation: float,
+def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: int,
                   progress: bool) -> dict[str, ClassReport]:
     todo: list[ShapeTask] = []
     state: dict[str, dict] = {}
     for plan in plans:
         mine = [t for t in plan.tasks if t.index % shard_n == shard_i]
-        complete = _is_complete(plan, truncation)
+        complete = _is_complete(plan)
         if complete:
             done = {s["index"]: s for s in read_json(plan.class_dir / paths.MANIFEST_NAME)["shapes"]}
         else:
@@ -468,7 +467,7 @@ def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: i
             recs = [_done_record(t) for t in plan.tasks]
             pending = sum(r is None for r in recs)
             if pending == 0:
-                _merge(plan, recs, truncation)
+                _merge(plan, recs)
                 merged = True
                 n_ok = sum(r["status"] == "ok" for r in recs)
                 print(f"{plan.category}: {n_ok} of {len(recs)} shapes ok -> {plan.class_dir / paths.SDF_NAME}")
@@ -531,7 +530,7 @@ def ensure_dataset(profile: Profile | str, categories: Sequence[str] | None = No
     is_shapenet = data.source == "shapenet"
     report = build_dataset(
         data.source, categories, data.resolution, None if is_shapenet else data.count, out,
-        workers=workers, seed=data.seed, padding=data.padding, split=data.split, truncation=data.truncation,
+        workers=workers, seed=data.seed, padding=data.padding, split=data.split,
         root=paths.shapenet_root() if is_shapenet else None, progress=progress,
     )
     empty = [c for c, r in report.classes.items() if not r.merged or r.ok == 0]

@@ -147,7 +147,7 @@ from .report import (
     evaluation_markdown,
 )
 
-from .monitor import QUALITY_COLUMNS, SURFACE_LEVELS, QualityMonitor, read_quality
+from .monitor import QUALITY_COLUMNS, SET_COLUMNS, SURFACE_LEVELS, QualityMonitor, read_quality
 
 from . import loop, monitor, report
 

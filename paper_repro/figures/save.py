@@ -1,8 +1,8 @@
 """Saving a figure: the PNG under :func:`paper_repro.paths.figures_dir` and its provenance.
 
 :data:`EXPECTED_FIGURES` lists what each notebook saves. Figure names say which part of
-``paper.tex`` they rebuild: the paper numbers its figures in source order (1 and 2 are the
-LFG and HFG schematics, not rebuilt; 3 the sample collage, 4 the rendered furniture scene,
+``paper.tex`` they rebuild: the paper numbers its figures in source order (1 and 2 the LFG
+and HFG schematics, drawn from the networks; 3 the sample collage, 4 the rendered furniture scene,
 5 the frequency split, 6 the surface comparison, 7 the interpolation strip); section
 figures (``sec3_*``, ``sec4_*``, ``sec5_*``) show what the text states without a figure.
 """
@@ -24,8 +24,8 @@ __all__ = ["EXPECTED_FIGURES", "save_figure"]
 #: The figures each notebook must save (``figures/<name>.png`` + ``.json``), by notebook stem.
 EXPECTED_FIGURES: dict[str, tuple[str, ...]] = {
     "01_geometry_pipeline": ("sec3_sdf_slices", "sec3_eikonal", "sec3_winding_sign"),
-    "02_train_lfg": ("sec4_training_lfg",),
-    "03_train_hfg": ("sec4_training_hfg", "sec4_training_voxel"),
+    "02_train_lfg": ("fig1_lfg_architecture", "sec4_training_lfg"),
+    "03_train_hfg": ("fig2_hfg_architecture", "sec4_training_hfg", "sec4_training_voxel"),
     "04_frequency_split": ("fig5_frequency_split",),
     "05_surface_comparison": ("fig6_surface_comparison",),
     "06_collage": ("fig3_collage",),

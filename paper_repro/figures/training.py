@@ -3,7 +3,10 @@
 A run's log is the ``log.csv`` that :mod:`paper_repro.training` writes in its run folder
 (columns :data:`paper_repro.training.LOG_COLUMNS`, one row per logged generator step); its
 ``quality.csv`` (:class:`paper_repro.evaluation.QualityMonitor`, one row per checkpoint) says
-how whole the samples of fixed latents are.
+how whole the samples of fixed latents are and, when the run was monitored against a
+reference split, how well they cover it (COV-CD) and how apart from it they are (1-NNA-CD).
+Only runs trained with the monitor (``paper-repro train``, whose ``--monitor`` is on by default)
+have one; :func:`with_quality` picks those out.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from matplotlib.figure import Figure
 from ..evaluation.monitor import read_quality
 from ..paths import LOG_NAME, QUALITY_NAME
 
-__all__ = ["training_curves", "quality_curves"]
+__all__ = ["training_curves", "quality_curves", "with_quality"]
 
 
 def _read_log(path: str | Path) -> dict[str, np.ndarray]:
@@ -42,7 +45,35 @@ def _log_path(path: str | Path) -> Path:
     return path / LOG_NAME if path.is_dir() else path
 
 
-def training_curves(logs: Mapping[str, str | Path], *, window: int = 20, title: str | None = None) -> Figure:
+def _quality_path(path: str | Path) -> Path:
+    """A run folder's ``quality.csv`` (see :mod:`paper_repro.evaluation.monitor`), or the CSV itself."""
+    path = Path(path)
+    return path / QUALITY_NAME if path.is_dir() else path
+
+
+def with_quality(runs: Mapping[str, str | Path | None], *, note: bool = True) -> dict[str, Path]:
+    """The runs that recorded their sample quality: label -> their ``quality.csv``.
+
+    Parameters
+    ----------
+    runs : run label -> run folder, its ``quality.csv``, or None (e.g. no shipped model).
+    note : print one line naming the runs left out, and where their file was looked for.
+    """
+    found, missing = {}, []
+    for label, p in runs.items():
+        path = None if p is None else _quality_path(p)
+        if path is not None and path.is_file():
+            found[label] = path
+        else:
+            missing.append(f"{label} ({path if path is not None else 'no run folder'})")
+    if note and missing:
+        print(f"no {QUALITY_NAME} for {', '.join(missing)}; `paper-repro train` records one "
+              "(its --monitor, on by default for lfg and voxel)")
+    return found
+
+
+def training_curves(logs: Mapping[str, str | Path], *, window: int = 20, title: str | None = None,
+                    quality: bool = False) -> Figure:
     """Loss, discriminator accuracy and skip rate of one or more runs (paper Sec. 4.3).
 
     Parameters
@@ -50,7 +81,10 @@ def training_curves(logs: Mapping[str, str | Path], *, window: int = 20, title: 
     logs : run label (e.g. ``"chair"``) -> its run folder or its ``log.csv``.
     window : running mean over up to ``window`` logged rows (fewer for short logs, so a
         smoke run of a few steps still shows a curve).
-    title : figure title, e.g. ``"LFG training (cpu profile)"``.
+    title : figure title, e.g. ``"LFG training, cpu profile"``.
+    quality : add a second row with the :func:`quality_curves` panels of the runs whose
+        folder (the log's folder) holds a ``quality.csv`` (:func:`with_quality`, which notes
+        the others); with none, the figure has the first row only.
 
     Panels: discriminator loss, generator loss (including ``lambda * L1`` for the HFG), the
     HFG's L1 term when a run has one, discriminator accuracy on a batch with the 80 %
@@ -61,8 +95,11 @@ def training_curves(logs: Mapping[str, str | Path], *, window: int = 20, title: 
     if any("loss_l1" in c and np.nanmax(np.abs(c["loss_l1"])) > 0 for c in data.values()):
         panels.append(("loss_l1", "L1 term |G(low) - high|"))
     panels += [("d_acc", "discriminator accuracy"), ("skip_rate", "D-step skip rate (cumulative)")]
-    fig = Figure(figsize=(3.6 * len(panels), 3.2), layout="constrained")
-    axes = fig.subplots(1, len(panels))
+    rows = _read_quality_runs(with_quality({k: _log_path(p).parent for k, p in logs.items()})) if quality else {}
+    fig = Figure(figsize=(3.6 * len(panels), 3.2 * (2 if rows else 1)), layout="constrained")
+    top = fig.subfigures(2, 1) if rows else (fig,)
+    axes = top[0].subplots(1, len(panels))
+    colors = {label: f"C{i}" for i, label in enumerate(data)}  # one colour per run in both rows
     for label, cols in data.items():
         for ax, (key, _) in zip(axes, panels):
             if key not in cols:
@@ -70,7 +107,8 @@ def training_curves(logs: Mapping[str, str | Path], *, window: int = 20, title: 
             y = cols[key]
             w = max(1, min(window, len(y) // 5))
             smooth = np.convolve(np.nan_to_num(y), np.ones(w) / w, mode="valid")
-            ax.plot(cols["step"][w - 1:], smooth, label=label, marker="." if len(smooth) < 20 else None)
+            ax.plot(cols["step"][w - 1:], smooth, label=label, color=colors[label],
+                    marker="." if len(smooth) < 20 else None)
     for ax, (key, name) in zip(axes, panels):
         ax.set_title(name, fontsize=10)
         ax.set_xlabel("generator step")
@@ -80,35 +118,74 @@ def training_curves(logs: Mapping[str, str | Path], *, window: int = 20, title: 
     axes[acc].axhline(0.8, color="grey", ls="--", lw=0.8, label="skip threshold")
     axes[acc].legend(fontsize=8)
     axes[0].legend(fontsize=8)
+    if rows:
+        _draw_quality(top[1], rows, colors)
+        top[1].suptitle("sample quality of fixed latents, per checkpoint", fontsize=10)
     if title:
         fig.suptitle(title)
     return fig
 
 
+#: The panels of :func:`quality_curves`: column of ``quality.csv``, title, reference line
+#: (or None). The set metrics (COV-CD, 1-NNA-CD) are drawn only where a run recorded them.
+_QUALITY_PANELS = (
+    ("largest_piece_median", "largest piece: median share of area", None),
+    ("whole", "whole: samples with share >= 0.9", None),
+    ("cov_cd", "COV-CD: reference shapes covered", None),
+    ("one_nna_cd", "1-NNA-CD (0.5: indistinguishable)", 0.5),
+)
+_SET_PANELS = ("cov_cd", "one_nna_cd")
+
+
+def _read_quality_runs(runs: Mapping[str, str | Path]) -> dict[str, list[dict]]:
+    """label -> the rows of its ``quality.csv`` (:func:`~paper_repro.evaluation.monitor.read_quality`)."""
+    return {label: read_quality(_quality_path(p)) for label, p in runs.items()}
+
+
+def _draw_quality(fig, rows: Mapping[str, list[dict]], colors: Mapping[str, str] | None = None) -> None:
+    """The quality panels of ``rows`` (label -> quality rows) on ``fig`` (a Figure or SubFigure):
+    one line per run (in ``colors[label]``, default the colour cycle), finite values only; the
+    set-metric panels only where some run has one."""
+    def values(run: list[dict], key: str) -> tuple[list[int], list[float]]:
+        pts = [(r["step"], r[key]) for r in run if np.isfinite(r.get(key, np.nan))]
+        return [p[0] for p in pts], [p[1] for p in pts]
+
+    panels = [p for p in _QUALITY_PANELS
+              if p[0] not in _SET_PANELS or any(values(run, p[0])[0] for run in rows.values())]
+    axes = fig.subplots(1, len(panels))
+    colors = colors or {label: f"C{i}" for i, label in enumerate(rows)}
+    for label, run in rows.items():
+        for ax, (key, _, _) in zip(axes, panels):
+            steps, ys = values(run, key)
+            ax.plot(steps, ys, marker=".", label=label, color=colors[label])
+    for ax, (_, name, ref) in zip(axes, panels):
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("generator step")
+        ax.set_ylim(-0.02, 1.02)
+        if ref is not None:
+            ax.axhline(ref, color="grey", ls="--", lw=0.8)
+    axes[0].legend(fontsize=8)
+
+
 def quality_curves(runs: Mapping[str, str | Path], *, title: str | None = None) -> Figure:
-    """How whole a run's samples are as it trains: one line per run and measure.
+    """How whole a run's samples are as it trains, and how well they cover the reference.
 
     Parameters
     ----------
     runs : run label -> its run folder (holding ``quality.csv``) or the CSV itself.
     title : figure title.
 
-    Panels: the median share of surface area in the largest connected piece, and the fraction
-    of samples that are whole (share >= 0.9), against the generator step.
+    Panels, one line per run against the generator step: the median share of surface area in
+    the largest connected piece, the fraction of samples that are whole (share >= 0.9), and,
+    when some run recorded them (finite ``cov_cd``, ``one_nna_cd``), COV-CD (the fraction of
+    reference shapes that are some sample's nearest, by Chamfer distance; a collapsed
+    generator covers few) and 1-NNA-CD (leave-one-out 1-NN accuracy of telling samples from
+    reference shapes; 0.5 is ideal, 1 fully apart).
     """
-    fig = Figure(figsize=(7.6, 3.2), layout="constrained")
-    axes = fig.subplots(1, 2)
-    for label, p in runs.items():
-        path = Path(p) / QUALITY_NAME if Path(p).is_dir() else Path(p)
-        rows = read_quality(path)
-        steps = [r["step"] for r in rows]
-        for ax, key in zip(axes, ("largest_piece_median", "whole")):
-            ax.plot(steps, [r[key] for r in rows], marker=".", label=label)
-    for ax, name in zip(axes, ("largest piece: median share of area", "whole: samples with share >= 0.9")):
-        ax.set_title(name, fontsize=10)
-        ax.set_xlabel("generator step")
-        ax.set_ylim(-0.02, 1.02)
-    axes[0].legend(fontsize=8)
+    rows = _read_quality_runs(runs)
+    fig = Figure(layout="constrained")
+    _draw_quality(fig, rows)
+    fig.set_size_inches(3.8 * len(fig.axes), 3.2)
     if title:
         fig.suptitle(title)
     return fig

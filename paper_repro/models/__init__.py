@@ -1,5 +1,8 @@
 """The networks: LFG (:mod:`.lfg`), HFG (:mod:`.hfg`) and the voxel baseline (:mod:`.voxel`).
 
+:mod:`.blocks` holds the layers they share; :mod:`.stages` records what a network does in
+one forward pass (layers, shapes, skip connections), which paper Figs. 1 and 2 draw.
+
 ``MODELS`` maps a model kind to its ``(generator, discriminator)`` classes; the kind is also
 the name of its config section in :class:`~paper_repro.config.Profile`.
 
@@ -19,7 +22,18 @@ from ..config import Profile
 from .blocks import GemmConvTranspose3d, down_block, init_weights, up_block
 from .hfg import HFGenerator, PatchDiscriminator
 from .lfg import LFDiscriminator, LFGenerator, sample_z
+from .stages import (
+    Stage,
+    network_stages,
+    receptive_field,
+    record_networks,
+    record_stages,
+    shape_label,
+    skip_connections,
+)
 from .voxel import VoxelGenerator
+
+from . import stages
 
 __all__ = [
     "MODELS",
@@ -35,6 +49,7 @@ __all__ = [
     "init_weights",
     "up_block",
     "down_block",
+    *stages.__all__,
 ]
 
 #: kind -> (generator class, discriminator class).

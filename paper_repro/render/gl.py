@@ -40,6 +40,7 @@ __all__ = [
     "select_platform",
     "gl_unavailable_reason",
     "look_at",
+    "as_view",
     "Renderer",
     "render_mesh",
 ]
@@ -199,9 +200,10 @@ _LIGHTS = (
     ((0.2, 1.0, -1.0), 1.0),
 )
 _AMBIENT = (0.12, 0.12, 0.12)
+_ROUGHNESS = 0.65  # of the flat-colour material: a soft highlight, no metal
 
 
-def _as_view(view: str | View) -> View:
+def as_view(view: str | View) -> View:
     if isinstance(view, View):
         return view
     try:
@@ -260,7 +262,7 @@ class Renderer:
     def camera_distance(self, view: str | View = "three_quarter") -> float:
         """Distance from the origin to the camera of ``view``: the closest at which every
         corner of the unit cube (grown by ``margin``) projects inside the image."""
-        view = _as_view(view)
+        view = as_view(view)
         pose = look_at(view.direction, np.zeros(3), view.up)
         corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * 3, indexing="ij")).reshape(3, -1).T * (1 + self.margin)
         cam = corners @ pose[:3, :3]  # corner coordinates along the camera's right, up, back axes
@@ -271,8 +273,74 @@ class Renderer:
 
     def camera_pose(self, view: str | View = "three_quarter") -> np.ndarray:
         """Camera-to-world pose (4, 4) of ``view``, looking at the origin."""
-        view = _as_view(view)
+        view = as_view(view)
         return look_at(view.direction * self.camera_distance(view), np.zeros(3), view.up)
+
+    def material(self, color: Sequence[float] | None = None, *, texture=None, roughness: float = _ROUGHNESS):
+        """The renderer's surface: non-metallic, double-sided, of roughness ``roughness``.
+
+        Parameters
+        ----------
+        color : RGB floats in [0, 1]; default :data:`NEUTRAL_COLOR`. Ignored with ``texture``.
+        texture : a base-colour texture (a PIL image or pyrender ``Texture``, e.g. the
+            ``baseColorTexture`` of a :func:`~paper_repro.render.texture.texture_mesh` mesh's
+            material) instead of the flat colour.
+        roughness : in [0, 1]; a textured mesh passes its own material's ``roughnessFactor``.
+
+        Returns
+        -------
+        pyrender.MetallicRoughnessMaterial, for the meshes of :meth:`draw`.
+        """
+        pr = self._pyrender
+        if texture is not None:
+            return pr.MetallicRoughnessMaterial(baseColorTexture=texture, metallicFactor=0.0,
+                                                roughnessFactor=float(roughness), doubleSided=True)
+        rgb = tuple(float(c) for c in (color if color is not None else NEUTRAL_COLOR))
+        if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
+            raise ValueError(f"color must be three floats in [0, 1], got {color!r}")
+        return pr.MetallicRoughnessMaterial(baseColorFactor=(*rgb, 1.0), metallicFactor=0.0,
+                                            roughnessFactor=float(roughness), doubleSided=True)
+
+    def draw(self, meshes, view: str | View = "three_quarter", *, depth: bool = False):
+        """Draw ``meshes`` together in one pass, from ``view`` on white, with the light rig.
+
+        Parameters
+        ----------
+        meshes : ``(mesh, material, smooth)`` triples: a trimesh with faces (world frame), a
+            :meth:`material`, and whether to interpolate vertex normals; none gives a white image.
+        depth : also return the depth image.
+
+        Returns
+        -------
+        color : (H, W, 3) uint8, box-filtered over the ``supersample`` blocks.
+        depth : (H, W) float32, distance along the view axis in world units, 0 where empty,
+            taken at each block's centre sample (only when ``depth=True``).
+        """
+        if self._gl is None:
+            raise RuntimeError("this Renderer was closed")
+        pr = self._pyrender
+        view = as_view(view)
+        scene = pr.Scene(bg_color=_BACKGROUND, ambient_light=_AMBIENT)
+        for mesh, material, smooth in meshes:
+            scene.add(pr.Mesh.from_trimesh(mesh, material=material, smooth=bool(smooth)))
+        cam_pose = self.camera_pose(view)
+        distance = self.camera_distance(view)
+        scene.add(pr.PerspectiveCamera(yfov=math.radians(self.yfov), znear=0.05, zfar=distance + 2.0,
+                                       aspectRatio=self.size[1] / self.size[0]), pose=cam_pose)
+        for source, intensity in _LIGHTS:
+            # A directional light shines along its -z: place it at ``source`` looking at the camera's target.
+            eye = cam_pose[:3, :3] @ np.asarray(source)
+            light = pr.DirectionalLight(color=np.ones(3), intensity=intensity)
+            scene.add(light, pose=look_at(eye, np.zeros(3), view.up))
+        image, zbuf = self._gl.render(scene, flags=pr.RenderFlags.SKIP_CULL_FACES)
+        image, zbuf = np.asarray(image[..., :3]), np.asarray(zbuf, dtype=np.float32)
+        k = self.supersample
+        if k > 1:  # box-filter colours; depth at the centre sample of each k x k block
+            h, w = self.size
+            image = np.rint(image.reshape(h, k, w, k, 3).mean(axis=(1, 3)))
+            zbuf = zbuf[k // 2 :: k, k // 2 :: k]
+        image = np.ascontiguousarray(image, dtype=np.uint8)
+        return (image, np.ascontiguousarray(zbuf)) if depth else image
 
     def render(
         self,
@@ -298,39 +366,12 @@ class Renderer:
         depth : (H, W) float32, distance along the view axis in world units, 0 where empty
             (only when ``depth=True``).
         """
-        if self._gl is None:
-            raise RuntimeError("this Renderer was closed")
-        pr = self._pyrender
-        view = _as_view(view)
-        scene = pr.Scene(bg_color=_BACKGROUND, ambient_light=_AMBIENT)
+        meshes = []
         if mesh is not None and len(mesh.faces) > 0:
-            rgb = tuple(float(c) for c in (color if color is not None else NEUTRAL_COLOR))
-            if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
-                raise ValueError(f"color must be three floats in [0, 1], got {color!r}")
-            material = pr.MetallicRoughnessMaterial(
-                baseColorFactor=(*rgb, 1.0), metallicFactor=0.0, roughnessFactor=0.65, doubleSided=True
-            )
             if smooth is None:
                 smooth = not mesh.metadata.get("flat_shading", False)
-            scene.add(pr.Mesh.from_trimesh(mesh, material=material, smooth=bool(smooth)))
-        cam_pose = self.camera_pose(view)
-        distance = self.camera_distance(view)
-        scene.add(pr.PerspectiveCamera(yfov=math.radians(self.yfov), znear=0.05, zfar=distance + 2.0,
-                                       aspectRatio=self.size[1] / self.size[0]), pose=cam_pose)
-        for source, intensity in _LIGHTS:
-            # A directional light shines along its -z: place it at ``source`` looking at the camera's target.
-            eye = cam_pose[:3, :3] @ np.asarray(source)
-            light = pr.DirectionalLight(color=np.ones(3), intensity=intensity)
-            scene.add(light, pose=look_at(eye, np.zeros(3), view.up))
-        image, zbuf = self._gl.render(scene, flags=pr.RenderFlags.SKIP_CULL_FACES)
-        image, zbuf = np.asarray(image[..., :3]), np.asarray(zbuf, dtype=np.float32)
-        k = self.supersample
-        if k > 1:  # box-filter colours; depth at the centre sample of each k x k block
-            h, w = self.size
-            image = np.rint(image.reshape(h, k, w, k, 3).mean(axis=(1, 3)))
-            zbuf = zbuf[k // 2 :: k, k // 2 :: k]
-        image = np.ascontiguousarray(image, dtype=np.uint8)
-        return (image, np.ascontiguousarray(zbuf)) if depth else image
+            meshes.append((mesh, self.material(color), smooth))
+        return self.draw(meshes, view, depth=depth)
 
 
 _SHARED: dict[str, Renderer] = {}

@@ -1,9 +1,11 @@
 """Renders of many shapes: samples with a placeholder for shapes without surface, furniture
-scenes composited by depth, and the common crop that lets renders sit side by side.
+scenes (textured in one pass, or flat colours composited by depth), and the common crop that
+lets renders sit side by side.
 
-Everything here draws through :func:`paper_repro.render.gl.render_mesh` (one shared GL
-context per backend), so every camera frames the unit cube and shapes keep their relative
-size; :func:`crop_common` then cuts the wide white margins that leaves, with one box for all.
+Everything here draws through :class:`paper_repro.render.gl.Renderer` (its camera, lights
+and materials; :func:`~paper_repro.render.gl.render_mesh` shares one GL context per
+backend), so every camera frames the unit cube and shapes keep their relative size;
+:func:`crop_common` then cuts the wide white margins that leaves, with one box for all.
 Images are ``(H, W, 3) uint8`` on white.
 """
 
@@ -14,7 +16,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .gl import View, render_mesh
+from .gl import Renderer, View, render_mesh
+from .texture import is_textured, seamless_normals
 
 __all__ = [
     "RENDER_SIZES",
@@ -116,9 +119,10 @@ class Scene:
 
     Attributes
     ----------
-    layers : one ``(mesh, rgb)`` per colour (a row of objects, or the floor), world frame
-        inside ``[-0.5, 0.5]^3`` with ``+y`` up; each is rendered separately and the renders
-        are composited by depth (see :func:`render_scene`).
+    layers : ``(mesh, rgb)`` pairs, world frame inside ``[-0.5, 0.5]^3`` with ``+y`` up: one
+        per row (its untextured meshes, concatenated), one per textured mesh
+        (:func:`~paper_repro.render.texture.texture_mesh`, in its row's colour), and the
+        floor last (see :func:`render_scene`).
     scale : world units of the scene per unit of the input meshes.
     """
 
@@ -147,7 +151,7 @@ def compose_scene(rows: Sequence[Sequence], *, colors: Sequence[Sequence[float]]
     Returns
     -------
     Scene
-        The rows (one mesh each, concatenated) and the floor, uniformly scaled so the whole
+        The rows (see :class:`Scene`) and the floor, uniformly scaled so the whole
         scene's longest side is 0.96 and centred in the unit cube, which the cameras of
         :mod:`paper_repro.render.gl` frame. No layers at all when no mesh has a surface.
     """
@@ -173,7 +177,9 @@ def compose_scene(rows: Sequence[Sequence], *, colors: Sequence[Sequence[float]]
         z_front += depth + row_gap
     if not placed_rows:  # nothing to stand on the floor: an empty scene (rendered as a placeholder)
         return Scene((), 1.0)
-    layers = [(trimesh.util.concatenate(meshes), color) for meshes, color in placed_rows]
+    # A row's untextured meshes become one mesh; textured ones stay apart, each with its own
+    # atlas (concatenating would repack, and so resample, their textures).
+    layers = [layer for meshes, color in placed_rows for layer in _row_layers(meshes, color)]
     lo = np.min([m.bounds[0] for m, _ in layers], axis=0)
     hi = np.max([m.bounds[1] for m, _ in layers], axis=0)
     extent = hi - lo + 2 * floor_margin
@@ -190,12 +196,23 @@ def compose_scene(rows: Sequence[Sequence], *, colors: Sequence[Sequence[float]]
     return Scene(tuple(layers), scale)
 
 
-def render_scene(scene: Scene, *, size: tuple[int, int] = (1024, 1024), view=None, crop: bool = True) -> np.ndarray:
-    """Render a :class:`Scene` from one camera: each layer in its colour, composited by depth.
+def _row_layers(meshes: list, color: tuple) -> list:
+    import trimesh
 
-    :class:`~paper_repro.render.gl.Renderer` draws one material per render, so each layer is
-    rendered alone with its depth (same camera: every view frames the unit cube) and each
-    pixel takes the nearest layer. Lighting is the renderer's rig; there are no cast shadows.
+    plain = [m for m in meshes if not is_textured(m)]
+    return [(m, color) for m in meshes if is_textured(m)] + ([(trimesh.util.concatenate(plain), color)] if plain else [])
+
+
+def render_scene(scene: Scene, *, size: tuple[int, int] = (1024, 1024), view=None, crop: bool = True,
+                 texture: bool = True) -> np.ndarray:
+    """Render a :class:`Scene` from one camera on white.
+
+    With ``texture`` (the default) and at least one textured layer
+    (:func:`~paper_repro.render.texture.texture_mesh`), all layers are drawn in one pass, each
+    textured layer with its own base-colour texture and the others in their colour. Otherwise
+    (``texture=False``, or no layer has a texture) :class:`~paper_repro.render.gl.Renderer`'s
+    one-material renders are made layer by layer and each pixel takes the nearest layer.
+    Lighting is the renderer's rig either way; there are no cast shadows.
 
     ``view`` is a :class:`~paper_repro.render.gl.View` or preset name; default :data:`SCENE_VIEW`.
 
@@ -207,14 +224,37 @@ def render_scene(scene: Scene, *, size: tuple[int, int] = (1024, 1024), view=Non
     if not scene.layers:
         return placeholder_image(size)
     view = SCENE_VIEW if view is None else view
-    image = np.full((*size, 3), 255, np.uint8)
-    nearest = np.full(size, np.inf, np.float32)
-    for mesh, color in scene.layers:
-        rgb, depth = render_mesh(mesh, view, size, color=color, depth=True)
-        take = (depth > 0) & (depth < nearest)
-        image[take] = rgb[take]
-        nearest[take] = depth[take]
+    if texture and any(is_textured(mesh) for mesh, _ in scene.layers):
+        with Renderer(size=size) as renderer:
+            image = renderer.draw(_layer_meshes(renderer, scene.layers), view)
+    else:
+        image = np.full((*size, 3), 255, np.uint8)
+        nearest = np.full(size, np.inf, np.float32)
+        for mesh, color in scene.layers:
+            rgb, depth = render_mesh(mesh, view, size, color=color, depth=True)
+            take = (depth > 0) & (depth < nearest)
+            image[take] = rgb[take]
+            nearest[take] = depth[take]
     return _crop_to_content(image) if crop else image
+
+
+def _layer_meshes(renderer: Renderer, layers) -> list:
+    """``(mesh, material, smooth)`` of each ``(mesh, rgb)`` layer with faces, for
+    :meth:`Renderer.draw`: a textured mesh with its texture and its normals made seamless
+    (no shading crease along UV seams), any other in its layer colour."""
+    meshes = []
+    for mesh, color in layers:
+        if len(mesh.faces) == 0:
+            continue
+        if is_textured(mesh):
+            source = mesh.visual.material
+            material = renderer.material(texture=source.baseColorTexture, roughness=source.roughnessFactor)
+            mesh = mesh.copy()
+            mesh.vertex_normals = seamless_normals(mesh)
+        else:
+            material = renderer.material(color)
+        meshes.append((mesh, material, True))
+    return meshes
 
 
 # --------------------------------------------------------------------------- cropping

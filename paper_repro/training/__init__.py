@@ -29,6 +29,7 @@ from .checkpoint import (
     CHECKPOINT_FORMAT,
     FORMAT_VERSION,
     RESUMABLE_CHANGES,
+    UNUSED_BY_KIND,
     WEIGHTS_FORMAT,
     CheckpointError,
     CheckpointNotFoundError,

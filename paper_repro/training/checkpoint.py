@@ -57,6 +57,7 @@ __all__ = [
     "WEIGHTS_FORMAT",
     "FORMAT_VERSION",
     "RESUMABLE_CHANGES",
+    "UNUSED_BY_KIND",
     "CheckpointError",
     "CheckpointNotFoundError",
     "capture_rng",
@@ -87,6 +88,16 @@ _REQUIRED = {
 RESUMABLE_CHANGES = frozenset(
     {"name", "train.steps", "train.checkpoint_every", "train.log_every", "train.num_threads"}
 )
+
+#: Profile entries (keys or ``section.`` prefixes) that a model's training never reads: a run
+#: of that kind resumes whatever they hold (retuning the voxel baseline does not stop an LFG
+#: run from continuing). The LFG trains on the full field (the low-pass is for sampling), the
+#: HFG on data pairs (not on LFG output), the voxel baseline on occupancy (no scaling).
+UNUSED_BY_KIND = {
+    "lfg": ("hfg.", "voxel.", "voxel_train.", "spectral.", "train.l1_lambda"),
+    "hfg": ("lfg.", "voxel.", "voxel_train."),
+    "voxel": ("lfg.", "hfg.", "spectral.", "data.truncation", "train.l1_lambda"),
+}
 
 _ZIP_MAGIC = b"PK\x03\x04"  # torch.save writes a zip archive
 
@@ -268,18 +279,23 @@ def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def check_resumable(ckpt: Mapping[str, Any], profile: dict[str, Any], path: str | os.PathLike) -> None:
+def check_resumable(ckpt: Mapping[str, Any], profile: dict[str, Any], path: str | os.PathLike,
+                    kind: str | None = None) -> None:
     """Refuse to resume under a profile that would change the run's trajectory or shapes.
 
     ``profile`` is :func:`~paper_repro.config.profile_to_dict` of the profile asked for now.
-    Only the keys in :data:`RESUMABLE_CHANGES` may differ.
+    Only the keys in :data:`RESUMABLE_CHANGES` may differ, and, given the run's ``kind``, the
+    entries :data:`UNUSED_BY_KIND` says it never reads.
     """
     old, new = _flatten(ckpt["profile"]), _flatten(profile)
-    diffs = [
-        f"{k}: {old.get(k)!r} in the checkpoint, {new.get(k)!r} now"
-        for k in sorted(set(old) | set(new))
-        if k not in RESUMABLE_CHANGES and old.get(k) != new.get(k)
-    ]
+    unused = UNUSED_BY_KIND.get(kind, ())
+
+    def matters(key: str) -> bool:
+        return key not in RESUMABLE_CHANGES and not any(key == u or (u.endswith(".") and key.startswith(u))
+                                                        for u in unused)
+
+    diffs = [f"{k}: {old.get(k)!r} in the checkpoint, {new.get(k)!r} now"
+             for k in sorted(set(old) | set(new)) if matters(k) and old.get(k) != new.get(k)]
     if diffs:
         raise CheckpointError(
             f"{path}: written under a different profile, so its shapes or trajectory do not match "

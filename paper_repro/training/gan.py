@@ -28,6 +28,13 @@ exactly when the accuracy on batch ``t - 1`` exceeded
 :attr:`~paper_repro.config.TrainConfig.d_skip_accuracy` (0.8); on the first step it trains.
 The generator is updated every step. The previous accuracy lives in the checkpoint.
 
+Stabilisers (:class:`~paper_repro.config.TrainConfig`, off by default; the voxel baseline may
+use them, see ``voxel_train``): *instance noise* adds ``N(0, sigma_t^2)`` to every sample the
+discriminator scores, real and generated, in its own step and in the generator's, with
+``sigma_t = instance_noise * max(0, 1 - t / steps)`` (drawn from the run's own seeded
+generator, checkpointed); *label smoothing* sets the real target of the discriminator's loss
+to ``1 - label_smoothing``. The accuracy that drives skipping is measured on the noisy inputs.
+
 Multi-process training (launched by ``torchrun``, see :mod:`paper_repro.training.devices`):
 each process holds a replica wrapped in ``DistributedDataParallel`` and takes a disjoint shard
 ``batch[rank::world_size]`` of each global batch of ``train.batch_size`` samples, so gradients
@@ -80,13 +87,14 @@ class TrainingDiverged(RuntimeError):
 
 
 # --------------------------------------------------------------------------- losses, skip rule
-def gan_loss(logits: torch.Tensor, real: bool) -> torch.Tensor:
+def gan_loss(logits: torch.Tensor, real: bool, smoothing: float = 0.0) -> torch.Tensor:
     """Binary cross-entropy on logits against an all-real (1) or all-fake (0) target.
 
     ``BCE(l, 1) = log(1 + exp(-l))`` and ``BCE(l, 0) = log(1 + exp(l))``, averaged over every
-    element (samples, or samples x patches).
+    element (samples, or samples x patches). ``smoothing`` lowers the real target to
+    ``1 - smoothing`` (one-sided label smoothing; the discriminator's loss only).
     """
-    target = torch.ones_like(logits) if real else torch.zeros_like(logits)
+    target = torch.full_like(logits, 1.0 - smoothing) if real else torch.zeros_like(logits)
     return F.binary_cross_entropy_with_logits(logits, target)
 
 
@@ -232,7 +240,7 @@ class Trainer:
     def __init__(self, spec: KindSpec, generator: nn.Module, discriminator: nn.Module, data: TrainData,
                  profile: Profile, *, seed: int, ctx: DistContext | None = None) -> None:
         self.ctx = ctx or DistContext(torch.device("cpu"))
-        tc = profile.train
+        tc = profile.train_for(spec.name)
         if tc.batch_size % self.ctx.world_size:
             raise ConfigError(f"train.batch_size {tc.batch_size} is not divisible by {self.ctx.world_size} processes")
         if (spec.z_dim is None) != (data.cond is not None):
@@ -248,6 +256,8 @@ class Trainer:
         self.opt_d = torch.optim.Adam(self.D.parameters(), lr=tc.lr_d, betas=(tc.beta1, tc.beta2), fused=fused)
         self.sampler = EpochSampler(len(self.data.real), torch.Generator().manual_seed(seed + 1))
         self.z_generator = torch.Generator().manual_seed(seed + 2)
+        self.noise_generator = torch.Generator().manual_seed(seed + 3)
+        self.instance_noise, self.label_smoothing, self.total_steps = tc.instance_noise, tc.label_smoothing, tc.steps
         self.skip = SkipRule(tc.d_skip_accuracy)
         self.step = 0
         self.seconds = 0.0
@@ -261,6 +271,13 @@ class Trainer:
     def _score(self, d: nn.Module, cond: torch.Tensor | None, x: torch.Tensor) -> torch.Tensor:
         """Discriminator logits of samples ``x``, or of pairs ``(cond, x)`` for the HFG."""
         return d(x) if cond is None else d(cond, x)
+
+    def _noisy(self, x: torch.Tensor, sigma: float) -> torch.Tensor:
+        """``x`` plus instance noise of standard deviation ``sigma`` (``x`` itself when 0)."""
+        if sigma <= 0:
+            return x
+        noise = torch.randn(x.shape, generator=self.noise_generator, dtype=x.dtype)
+        return x + sigma * noise.to(x.device)
 
     def _next_batch(self) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
         """This rank's shard of the next global batch: (real, cond, z), each (b, ...)."""
@@ -284,25 +301,27 @@ class Trainer:
         t0 = time.perf_counter()
         real, cond, z = self._next_batch()
         fake = self._g_train(z if cond is None else cond)  # (b, 1, R, R, R)
+        sigma = self.instance_noise * max(0.0, 1.0 - self.step / self.total_steps)
+        real_in, fake_in = self._noisy(real, sigma), self._noisy(fake, sigma)
         skip = self.skip.skip_now()
         if skip:
             # D is not trained: score real without a graph, and score fake once, with D frozen,
             # for both the accuracy and the generator's loss.
             with torch.no_grad():
-                real_logits = self._score(self.D, cond, real)
+                real_logits = self._score(self.D, cond, real_in)
             with _frozen(self.D):
-                gen_logits = self._score(self.D, cond, fake)
+                gen_logits = self._score(self.D, cond, fake_in)
             fake_logits = gen_logits.detach()
-            loss_d = gan_loss(real_logits, True) + gan_loss(fake_logits, False)
+            loss_d = gan_loss(real_logits, True, self.label_smoothing) + gan_loss(fake_logits, False)
         else:
-            real_logits = self._score(self._d_train, cond, real)
-            fake_logits = self._score(self._d_train, cond, fake.detach())
-            loss_d = gan_loss(real_logits, True) + gan_loss(fake_logits, False)
+            real_logits = self._score(self._d_train, cond, real_in)
+            fake_logits = self._score(self._d_train, cond, fake_in.detach())
+            loss_d = gan_loss(real_logits, True, self.label_smoothing) + gan_loss(fake_logits, False)
             self.opt_d.zero_grad(set_to_none=True)
             loss_d.backward()
             self.opt_d.step()
             with _frozen(self.D):  # the generator's score comes from the updated D
-                gen_logits = self._score(self.D, cond, fake)
+                gen_logits = self._score(self.D, cond, fake_in)
         # Non-saturating generator loss on the generated sample or pair (see module docstring).
         loss_adv = gan_loss(gen_logits, True)
         loss_l1 = F.l1_loss(fake, real) if cond is not None else torch.zeros((), device=fake.device)
@@ -332,6 +351,14 @@ class Trainer:
         return stats
 
     # ----------------------------------------------------------------------- state
+    def _generators(self) -> dict[str, torch.Generator]:
+        """The run's own random generators (latents; instance noise, drawn only when it is on,
+        so runs without it keep the checkpoints they had)."""
+        gens = {"z": self.z_generator}
+        if self.instance_noise > 0:
+            gens["noise"] = self.noise_generator
+        return gens
+
     def fingerprints(self) -> list[str]:
         """Parameter hash of G and D on every rank (a collective call under DDP)."""
         mine = state_fingerprint(self.G) + ":" + state_fingerprint(self.D)
@@ -349,7 +376,7 @@ class Trainer:
             "discriminator": self.D.state_dict(),
             "optimizer_g": self.opt_g.state_dict(),
             "optimizer_d": self.opt_d.state_dict(),
-            "rng": capture_rng({"z": self.z_generator}),
+            "rng": capture_rng(self._generators()),
             "sampler": self.sampler.state_dict(),
             "skip": self.skip.state_dict(),
             "seconds": self.seconds,
@@ -364,7 +391,7 @@ class Trainer:
             self.opt_d.load_state_dict(state["optimizer_d"])
         except (ValueError, KeyError, RuntimeError) as exc:
             raise CheckpointError(f"{path}: optimizer state does not fit the networks: {exc}") from None
-        restore_rng(state["rng"], {"z": self.z_generator})
+        restore_rng(state["rng"], self._generators())
         self.sampler.load_state_dict(state["sampler"])
         self.skip.load_state_dict(state["skip"])
         self.step = int(state["step"])

@@ -96,12 +96,15 @@ class KindSpec:
 
     Attributes
     ----------
+    name : the key in :data:`KINDS`; :meth:`~paper_repro.config.Profile.train_for` gives the
+        optimisation settings of that name (the voxel baseline's differ).
     make_data : raw SDF fields (N, R, R, R) float32 -> :class:`TrainData`.
     z_dim : latent size of a generator fed ``z``; None for the conditional HFG, which is fed
         :attr:`TrainData.cond` and whose discriminator scores ``(cond, x)`` pairs.
     l1_lambda : weight of ``mean |G(cond) - real|`` in the generator loss.
     """
 
+    name: str
     make_data: Callable[[np.ndarray, Profile], TrainData]
     z_dim: Callable[[Profile], int] | None
     l1_lambda: Callable[[Profile], float] = _no_l1
@@ -109,8 +112,8 @@ class KindSpec:
 
 #: The three trainable models.
 KINDS: dict[str, KindSpec] = {
-    "lfg": KindSpec(scaled_sdf_data, z_dim=lambda p: p.lfg.z_dim),
-    "hfg": KindSpec(frequency_pair_data, z_dim=None, l1_lambda=lambda p: p.train.l1_lambda),
-    "voxel": KindSpec(occupancy_data, z_dim=lambda p: p.voxel.z_dim),
+    "lfg": KindSpec("lfg", scaled_sdf_data, z_dim=lambda p: p.lfg.z_dim),
+    "hfg": KindSpec("hfg", frequency_pair_data, z_dim=None, l1_lambda=lambda p: p.train.l1_lambda),
+    "voxel": KindSpec("voxel", occupancy_data, z_dim=lambda p: p.voxel.z_dim),
 }
 

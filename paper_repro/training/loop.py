@@ -185,12 +185,12 @@ def _run(spec: KindSpec, kind: str, profile: Profile, fields: np.ndarray, out_di
          category: str, manifest_hash: str, resume: bool, progress: bool,
          on_checkpoint: Callable[[int, nn.Module], None] | None) -> TrainResult:
     """The run itself, in a folder this process owns (rank 0) or reads (other ranks)."""
-    tc = profile.train
+    tc = profile.train_for(kind)
     ckpt_path = out_dir / CHECKPOINT_NAME
     state = None
     if resume:
         state = load_checkpoint(ckpt_path, kind=kind)
-        check_resumable(state, profile_to_dict(profile), ckpt_path)
+        check_resumable(state, profile_to_dict(profile), ckpt_path, kind=kind)
         for key, now in (("category", category), ("manifest_hash", manifest_hash)):
             if state[key] != now:
                 raise CheckpointError(f"{ckpt_path}: trained with {key} {state[key]!r}, not {now!r}")
