@@ -338,3 +338,17 @@ def test_one_dataset_serves_every_scaling(tmp_path):
     assert ensure_dataset(wide, ["chair"], root=tmp_path, progress=False) == folder
     assert (manifest.read_bytes(), manifest.stat().st_mtime_ns) == before
     assert load_manifest(folder, "chair")["scaling"]["applied"] is False
+
+
+def test_a_built_dataset_is_found_while_another_run_holds_its_lock(tmp_path):
+    """Training runs started together all call ensure_dataset: on a complete dataset none of
+    them needs the writer's lock, so none refuses because another holds it."""
+    from paper_repro import paths
+    from paper_repro.locks import FolderLockedError, folder_lock
+
+    smoke = load_profile("smoke")
+    folder = ensure_dataset(smoke, ["chair"], root=tmp_path, progress=False)
+    with folder_lock(folder / "chair", what="dataset class folder", name=paths.LOCK_NAME):
+        assert ensure_dataset(smoke, ["chair"], root=tmp_path, progress=False) == folder
+        with pytest.raises(FolderLockedError):  # an incomplete one still needs the lock to build
+            ensure_dataset(load_profile("smoke", data={"count": 13}), ["chair"], root=tmp_path, progress=False)

@@ -336,13 +336,21 @@ def test_spectral_fidelity_known_modes():
     assert out["mean_relative_error"] == 0.0 and out["high_energy_ratio"] == 1.0
     # A cosine of amplitude a carries energy a^2 / 2: 0.125 above the cutoff.
     assert out["high_energy_data"] == pytest.approx(0.125)
-    assert list(out["band_k"]) == list(range(5, len(out["k"])))
+    assert list(out["band_k"]) == list(range(5, r // 2 + 1))  # up to the Nyquist mode
+    every = M.spectral_fidelity(low + high, low + high, cutoff=4, max_k=np.inf)
+    assert list(every["band_k"]) == list(range(5, len(out["k"])))
     assert np.isnan(out["relative_error"][0])  # shell 5: no energy in the data
     # Twice the high-frequency amplitude: four times the energy in shell 6 and above.
     gen = torch.tensor(np.stack([low + 2 * high, low + 2 * high]))
     out = M.spectral_fidelity(gen, low + high, cutoff=4)
     assert out["relative_error"][list(out["band_k"]).index(6)] == pytest.approx(3.0)
-    assert out["mean_relative_error"] == pytest.approx(3.0)
+    assert out["mean_relative_error"] == pytest.approx(3.0) and out["max_relative_error"] == pytest.approx(3.0)
+    # Power beyond the Nyquist mode (a corner mode, |k| = sqrt(3) * 8 ~ 13.9 at 16^3) is left out.
+    x, y, z = (grid_points(r)[:, i].reshape(r, r, r) + 0.5 for i in range(3))
+    corner = np.sin(2 * np.pi * 8 * x) * np.sin(2 * np.pi * 8 * y) * np.sin(2 * np.pi * 8 * z)  # +-1 at the cells
+    data, louder = low + high + 0.01 * corner, low + high + 0.02 * corner
+    assert M.spectral_fidelity(louder, data, cutoff=4)["max_relative_error"] == pytest.approx(0.0, abs=1e-9)
+    assert M.spectral_fidelity(louder, data, cutoff=4, max_k=np.inf)["max_relative_error"] == pytest.approx(3.0)
     assert out["high_energy_ratio"] == pytest.approx(4.0)
     assert out["power_generated"].shape == out["k"].shape == out["power_data"].shape
 

@@ -528,10 +528,16 @@ def ensure_dataset(profile: Profile | str, categories: Sequence[str] | None = No
         return out
     out = paths.dataset_dir(data.source, data.resolution, root)
     is_shapenet = data.source == "shapenet"
+    count, source_root = (None, paths.shapenet_root()) if is_shapenet else (data.count, None)
+    # Already built: no lock needed to read it (a merge replaces files atomically), so runs
+    # started together on one dataset do not refuse each other.
+    if all(_is_complete(plan_class(data.source, c, data.resolution, count, out, data.seed, data.padding, data.split,
+                                   source_root)) for c in categories):
+        return out
     report = build_dataset(
-        data.source, categories, data.resolution, None if is_shapenet else data.count, out,
+        data.source, categories, data.resolution, count, out,
         workers=workers, seed=data.seed, padding=data.padding, split=data.split,
-        root=paths.shapenet_root() if is_shapenet else None, progress=progress,
+        root=source_root, progress=progress,
     )
     empty = [c for c, r in report.classes.items() if not r.merged or r.ok == 0]
     if empty:

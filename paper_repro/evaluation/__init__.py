@@ -52,10 +52,12 @@ Columns (:data:`METRICS`), each with a 95 % bootstrap interval
     distance between two samplings of one surface (the ``train split`` row shows that floor);
     the target is the test shapes' own median nearest-train distance, how far a new real shape
     of the class lies from the training set.
-``spectral_error``
-    Relative error of the radially averaged power per shell above the cutoff, averaged over
-    the shells (:func:`~paper_repro.metrics.spectral_fidelity`), against the test fields.
-    Bootstrap: generated and test fields resampled independently, on per-sample spectra.
+``spectral_error``, ``spectral_worst``
+    Relative error of the radially averaged power per shell from the cutoff to the grid's
+    Nyquist mode ``R / 2`` (``cutoff < k <= R / 2``; the corner shells beyond hold almost no
+    power), averaged over the shells and the worst shell
+    (:func:`~paper_repro.metrics.spectral_fidelity`), against the test fields. Bootstrap:
+    generated and test fields resampled independently, on per-sample spectra.
 ``hf_energy_ratio``
     Mean high-pass energy of the row over the data's (the same function; 1 is ideal, below 1
     smoother than the data, above 1 noisier).

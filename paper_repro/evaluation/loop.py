@@ -144,20 +144,29 @@ def _spectral(fields: np.ndarray, data: np.ndarray, cutoff: float, mask: str, n_
     fid = metrics.spectral_fidelity(fields, data, cutoff, mask)
     k, p_gen = _radial_spectra(fields)
     _, p_data = _radial_spectra(data)
-    band = k > cutoff
+    band = np.isin(k, fid["band_k"])  # cutoff < k <= Nyquist, as spectral_fidelity compares
     resolved = p_data.mean(0)[band] > 1e-12 * p_data.mean(0).max(initial=0.0)
     e_gen = band_energy(fields, cutoff, mask)[1].reshape(-1)
     e_data = band_energy(data, cutoff, mask)[1].reshape(-1)
 
-    def error(g, d):
+    def errors(g, d):
         pg, pd = p_gen[g].mean(0)[band][resolved], p_data[d].mean(0)[band][resolved]
-        return np.mean(np.abs(pg - pd) / pd) if len(pd) else math.nan
+        return np.abs(pg - pd) / pd
+
+    def error(g, d):
+        e = errors(g, d)
+        return np.mean(e) if len(e) else math.nan
+
+    def worst(g, d):
+        e = errors(g, d)
+        return np.max(e) if len(e) else math.nan
 
     def ratio(g, d):
         return e_gen[g].mean() / e_data[d].mean() if e_data[d].mean() > 0 else math.nan
 
     sizes = (len(fields), len(data))
     out = {"spectral_error": centred_bootstrap_interval(error, sizes, n_boot, seed, _bounds("spectral_error")),
+           "spectral_worst": centred_bootstrap_interval(worst, sizes, n_boot, seed, _bounds("spectral_worst")),
            "hf_energy_ratio": centred_bootstrap_interval(ratio, sizes, n_boot, seed, _bounds("hf_energy_ratio"))}
     if out["spectral_error"] is not None:
         assert math.isclose(out["spectral_error"]["estimate"], fid["mean_relative_error"], rel_tol=1e-6)

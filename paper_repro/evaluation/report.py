@@ -21,6 +21,7 @@ __all__ = [
     "Metric",
     "METRICS",
     "METRIC_BY_KEY",
+    "SPECTRAL_KEYS",
     "compare_rows",
     "evaluation_markdown",
 ]
@@ -74,6 +75,7 @@ METRICS = (
     Metric("one_nna_cd", "1-NNA-CD", 0.5, bounds=_UNIT),
     Metric("nearest_train_cd", "nearest-train CD", "reference", scale=1e3, bounds=_POSITIVE),
     Metric("spectral_error", "spectral error", "lower", bounds=_POSITIVE),
+    Metric("spectral_worst", "worst band", "lower", bounds=_POSITIVE),
     Metric("hf_energy_ratio", "HF energy ratio", 1.0, bounds=_POSITIVE),
     Metric("eikonal", "Eikonal error", "lower", bounds=_POSITIVE),
     Metric("watertight", "watertight", "higher", bounds=_UNIT),
@@ -84,6 +86,8 @@ METRICS = (
 )
 #: :data:`METRICS` by key.
 METRIC_BY_KEY = {m.key: m for m in METRICS}
+#: The spectral columns: for the voxel baseline they compare +-1 occupancies, not SDFs.
+SPECTRAL_KEYS = ("spectral_error", "spectral_worst", "hf_energy_ratio")
 
 
 # =========================================================================== comparison
@@ -197,7 +201,7 @@ def evaluation_markdown(results: Mapping) -> str:
         for name in results["rows"]:
             row = entry["rows"][name]
             voxel = row["kind"] == "voxel"
-            cells = [_cell(row["metrics"].get(m.key), m, dagger=voxel and m.key in ("spectral_error", "hf_energy_ratio"))
+            cells = [_cell(row["metrics"].get(m.key), m, dagger=voxel and m.key in SPECTRAL_KEYS)
                      for m in METRICS]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines += ["", "† the voxel baseline's spectrum is its ±1 occupancy against the test shapes' ±1 occupancy: "

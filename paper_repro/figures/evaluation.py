@@ -14,6 +14,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from ..evaluation.report import SPECTRAL_KEYS
 from .layout import mark_cutoff
 
 __all__ = ["EVALUATION_COLORS", "evaluation_spectra_figure", "evaluation_metrics_figure"]
@@ -109,7 +110,7 @@ def evaluation_metrics_figure(results: Mapping[str, Any], metrics: Sequence[str]
                     continue
                 x = i + (j - (len(rows) - 1) / 2) * width
                 est, lo, hi = (ci[v] * m["scale"] for v in ("estimate", "low", "high"))
-                voxel_spectrum = name == "voxel 3D-GAN" and key in ("spectral_error", "hf_energy_ratio")
+                voxel_spectrum = name == "voxel 3D-GAN" and key in SPECTRAL_KEYS
                 ax.bar(x, est, width, color=EVALUATION_COLORS.get(name), hatch="//" if voxel_spectrum else None,
                        edgecolor="white" if voxel_spectrum else None)
                 ax.errorbar(x, est, yerr=[[est - lo], [hi - est]], color="k", lw=0.8, capsize=2)

@@ -19,7 +19,8 @@ from ..spectral import band_energy, radial_power_spectrum
 __all__ = ["spectral_fidelity", "eikonal_error"]
 
 
-def spectral_fidelity(generated_fields, data_fields, cutoff: float, mask: str = "box") -> dict:
+def spectral_fidelity(generated_fields, data_fields, cutoff: float, mask: str = "box",
+                      max_k: float | None = None) -> dict:
     """Compare the power spectra of generated fields with the data's.
 
     Spectra come from :func:`paper_repro.spectral.radial_power_spectrum` (shells
@@ -32,8 +33,12 @@ def spectral_fidelity(generated_fields, data_fields, cutoff: float, mask: str = 
     data_fields : (M, R, R, R) or (R, R, R), same ``R`` and the same units (compare tanh
         fields with tanh fields).
     cutoff : float
-        Low-pass cutoff in integer modes (8 at 64^3 in the paper). The bands above it are the
-        shells ``k > cutoff``.
+        Low-pass cutoff in integer modes (8 at 64^3 in the paper). The bands compared are the
+        shells ``cutoff < k <= max_k``.
+    max_k : float, optional
+        Last shell compared; default the grid's Nyquist mode ``R // 2``. Shells beyond it hold
+        only the corner modes of the cube (``|k|`` up to ``sqrt(3) R / 2``), with almost no
+        power in the data, so a relative error there says nothing about the shapes.
     mask : str
         Mask of :func:`paper_repro.spectral.lowpass` for the total high-frequency energy.
 
@@ -44,12 +49,14 @@ def spectral_fidelity(generated_fields, data_fields, cutoff: float, mask: str = 
     * ``k`` : (K,) float64 shell wavenumbers ``0, 1, ...``;
     * ``power_generated``, ``power_data`` : (K,) radially averaged power, averaged over each
       collection;
-    * ``band_k`` : (B,) the shells above the cutoff;
+    * ``band_k`` : (B,) the shells compared, ``cutoff < k <= max_k``;
     * ``relative_error`` : (B,) ``|E_gen - E_data| / E_data``, the relative error of the
       energy per band (a shell holds the same modes for both, so this is also the relative
       error of the power); NaN where the data's power is below ``1e-12`` of its peak
       (numerically empty bands);
     * ``mean_relative_error`` : float, mean of ``relative_error`` without the NaNs;
+    * ``max_relative_error`` : float, the worst band's (power within 25 % of the data's in
+      every band is ``max_relative_error <= 0.25``);
     * ``high_energy_generated``, ``high_energy_data`` : float, mean energy per voxel of the
       high-pass part (``mean(highpass(f)**2)``), averaged over each collection;
     * ``high_energy_ratio`` : float, their ratio (> 1: more high-frequency energy than the
@@ -62,7 +69,8 @@ def spectral_fidelity(generated_fields, data_fields, cutoff: float, mask: str = 
     k, power_gen = radial_power_spectrum(generated_fields)
     k_data, power_data = radial_power_spectrum(data_fields)
     assert np.array_equal(k, k_data)  # same grid, same shells
-    band = k > cutoff
+    nyquist = gen_shape[0] // 2 if max_k is None else max_k
+    band = (k > cutoff) & (k <= nyquist)
     p_gen, p_data = power_gen[band], power_data[band]
     resolved = p_data > 1e-12 * power_data.max(initial=0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -76,6 +84,7 @@ def spectral_fidelity(generated_fields, data_fields, cutoff: float, mask: str = 
         "band_k": k[band],
         "relative_error": rel,
         "mean_relative_error": float(np.nanmean(rel)) if resolved.any() else math.nan,
+        "max_relative_error": float(np.nanmax(rel)) if resolved.any() else math.nan,
         "high_energy_generated": high_gen,
         "high_energy_data": high_data,
         "high_energy_ratio": high_gen / high_data if high_data > 0 else math.nan,

@@ -1,7 +1,7 @@
 # kind: hfg
 # category: chair
-# manifest_hash: b841dc2e1145b6a943895e14735ca571de402abb0716f39b5ebdae90d3ff44fa
-# git_rev: b02877c5a08bfb90617e5d13993453f2a6168409+dirty
+# manifest_hash: 8816678c8ae79d3d090303aaa5bf1916a031e67807f6fb172227c28897ad1a15
+# git_rev: 04107bbedfb56efd4d879f51479731de8fbb18d3+dirty
 # seed: 0
 name: cpu
 data:
@@ -9,7 +9,7 @@ data:
   resolution: 32
   count: 512
   padding: 0.05
-  truncation: 0.25
+  truncation: 0.0625
   split:
   - 0.8
   - 0.1
@@ -49,7 +49,17 @@ train:
   beta2: 0.999
   d_skip_accuracy: 0.8
   l1_lambda: 100.0
+  instance_noise: 0.0
+  label_smoothing: 0.0
   checkpoint_every: 200
   log_every: 10
   seed: 0
   num_threads: 0
+voxel_train:
+  batch_size: null
+  lr_g: 0.0025
+  lr_d: 0.001
+  beta1: 0.5
+  d_skip_accuracy: null
+  instance_noise: 0.1
+  label_smoothing: 0.1
