@@ -24,6 +24,7 @@ dependencies:
   - pip:
       - libigl==2.6.3
       - pyrender==0.1.45
+      - xatlas==0.0.9     # UV unwrap of the textured Fig. 4
       - PyOpenGL==3.1.10   # after pyrender: its pin 3.1.0 cannot create an OSMesa context
       - pytest
       - pytest-xdist

@@ -139,6 +139,7 @@ def test_all_notebooks_run_with_the_smoke_profile(tmp_path, monkeypatch):
             assert png.is_file(), f"{stem} did not save {name}"
             assert not_blank(png), f"{name}.png is blank"
             meta = json.loads(png.with_suffix(".json").read_text())
-            assert meta["profile"] == "smoke" and meta["seed"] == 0
+            # The evaluation judges samples no figure draws (seed 1); the figures draw seed 0.
+            assert meta["profile"] == "smoke" and meta["seed"] == (1 if stem == "09_evaluation" else 0)
     assert not list(NOTEBOOKS_DIR.glob("*.png")), "notebooks write figures only through save_figure"
     assert (tmp_path / "build" / "runs" / "smoke").is_dir(), "smoke runs land in the scratch build folder"

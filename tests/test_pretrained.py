@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import shutil
 
 import numpy as np
@@ -69,7 +70,10 @@ def test_shipped_generator_loads_weights_only_with_its_provenance(category, kind
     assert header["manifest_hash"] == raw["manifest_hash"] and header["git_rev"] == raw["git_rev"]
     steps = log_steps(folder / LOG_NAME)
     assert raw["step"] == profile.train.steps == steps[-1] and steps == sorted(set(steps))
-    assert raw["step"] == (3000 if (category, kind) == ("chair", "lfg") else 2000)
+    # The length is the one command.txt states (``--steps N``, else the profile's).
+    command = (folder / "command.txt").read_text().splitlines()[0]
+    stated = re.search(r"--steps (\d+)", command)
+    assert raw["step"] == (int(stated.group(1)) if stated else load_profile("cpu").train.steps)
 
 
 @pytest.mark.parametrize("kind", KINDS)

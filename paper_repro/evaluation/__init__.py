@@ -141,6 +141,7 @@ from .report import (
     ABLATED,
     METRIC_BY_KEY,
     METRICS,
+    SPECTRAL_KEYS,
     MIN_SAMPLES,
     OURS,
     WHOLE_SHARE,

@@ -1,7 +1,7 @@
 # kind: lfg
 # category: car
-# manifest_hash: acccb18bc49e0329a5bb4348222a772a5f2fb4582076a376c5b9064a5fc0f36a
-# git_rev: 71d32d4b388c2b18f1485e96984c270bf8fc7c2d
+# manifest_hash: 327074fc9698cb048c74dc6e1e1a113862f691af3ab0a2c1ef901f20933b4643
+# git_rev: dfd535bb62069dedfdddc33922ef0dc4c4b8875d+dirty
 # seed: 0
 name: cpu
 data:
@@ -9,7 +9,7 @@ data:
   resolution: 32
   count: 512
   padding: 0.05
-  truncation: 0.25
+  truncation: 0.0625
   split:
   - 0.8
   - 0.1
@@ -42,14 +42,24 @@ voxel:
   kernel_size: 4
 train:
   batch_size: 16
-  steps: 2000
+  steps: 1500
   lr_g: 0.0005
   lr_d: 0.0002
   beta1: 0.5
   beta2: 0.999
   d_skip_accuracy: 0.8
   l1_lambda: 100.0
+  instance_noise: 0.0
+  label_smoothing: 0.0
   checkpoint_every: 200
   log_every: 10
   seed: 0
   num_threads: 0
+voxel_train:
+  batch_size: null
+  lr_g: 0.0025
+  lr_d: 0.001
+  beta1: 0.5
+  d_skip_accuracy: null
+  instance_noise: 0.1
+  label_smoothing: 0.1
