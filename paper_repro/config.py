@@ -182,7 +182,7 @@ class TrainConfig:
     Two standard GAN stabilisers, off by default (the paper uses neither):
     ``instance_noise`` is the standard deviation of Gaussian noise added to every
     discriminator input, real and generated, decaying linearly to 0 at ``steps`` (Sonderby et
-    al. 2017); ``label_smoothing`` is one-sided, the discriminator's target for real samples
+    al. 2017; a run resumed with more steps continues on the longer schedule); ``label_smoothing`` is one-sided, the discriminator's target for real samples
     being ``1 - label_smoothing`` (Salimans et al. 2016).
     """
 
