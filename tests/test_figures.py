@@ -226,3 +226,20 @@ def test_save_figure_closes_a_pyplot_figure(tmp_path, monkeypatch):
     assert plt.get_fignums() != []
     save_figure(fig, "sec3_pyplot")
     assert plt.get_fignums() == [] and (tmp_path / "sec3_pyplot.png").is_file()
+
+
+def test_novelty_figure_shows_samples_over_their_nearest_training_shapes():
+    """Two rows of n image axes, each column titled with its Chamfer distance x1000."""
+    from paper_repro.figures import novelty_figure
+
+    n = 3
+    samples = [placeholder_image((16, 16)) for _ in range(n)]
+    nearest = [np.full((16, 16, 3), 200, np.uint8) for _ in range(n)]
+    fig = novelty_figure(samples, nearest, [0.0012, 0.00205, 0.0009], test_distance=0.0011)
+    assert isinstance(fig, Figure) and len(fig.axes) == 2 * n
+    assert all(len(ax.images) == 1 for ax in fig.axes)
+    text = " ".join([ax.get_title() for ax in fig.axes] + [fig.get_suptitle()])
+    for label in ("1.20", "2.05", "0.90", "1.10"):
+        assert label in text
+    with pytest.raises(ValueError):
+        novelty_figure(samples, nearest[:2], [0.001] * n)

@@ -152,7 +152,8 @@ from .report import (
 
 from .monitor import QUALITY_COLUMNS, SET_COLUMNS, SURFACE_LEVELS, QualityMonitor, read_quality
 
-from . import loop, monitor, report
+from .novelty import NOVELTY_ROW, novelty_pairs
+from . import loop, monitor, novelty, report
 
 #: What the modules export, together.
-__all__ = [*loop.__all__, *monitor.__all__, *report.__all__]
+__all__ = [*loop.__all__, *monitor.__all__, *novelty.__all__, *report.__all__]

@@ -18,7 +18,7 @@ figure function and save through :func:`save_figure`.
 """
 
 from .architecture import hfg_architecture_figure, lfg_architecture_figure
-from .evaluation import EVALUATION_COLORS, evaluation_metrics_figure, evaluation_spectra_figure
+from .evaluation import EVALUATION_COLORS, evaluation_metrics_figure, evaluation_spectra_figure, novelty_figure
 from .geometry import eikonal_figure, sdf_slices_figure, winding_sign_figure
 from .layout import DETAIL_CMAP, SIGNED_CMAP, collage, field_slices, strip
 from .results import (

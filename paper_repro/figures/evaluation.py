@@ -15,9 +15,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from ..evaluation.report import SPECTRAL_KEYS
-from .layout import mark_cutoff
+from .layout import collage, mark_cutoff
 
-__all__ = ["EVALUATION_COLORS", "evaluation_spectra_figure", "evaluation_metrics_figure"]
+__all__ = ["EVALUATION_COLORS", "evaluation_spectra_figure", "evaluation_metrics_figure", "novelty_figure"]
 
 #: Colour of each row of the ablation (:data:`paper_repro.evaluation.ROWS`) in its figures.
 EVALUATION_COLORS = {
@@ -140,3 +140,42 @@ def evaluation_metrics_figure(results: Mapping[str, Any], metrics: Sequence[str]
     fig.suptitle(title or f"Ablation at the {st['profile']} profile: estimates with 95 % bootstrap intervals "
                           f"({st['n_boot']} replicates)")
     return fig
+
+
+def novelty_figure(samples: Sequence[np.ndarray], nearest: Sequence[np.ndarray], distances: Sequence[float], *,
+                   test_distance: float | None = None, title: str | None = None) -> Figure:
+    """Sec. 5 (conclusion): generated samples above their nearest training shapes.
+
+    The paper concludes that its shapes are "different from examples given in the training
+    set"; the evaluation's novelty column (``nearest_train_cd``) measures it, and this figure
+    shows it.
+
+    Parameters
+    ----------
+    samples : rendered samples, (H, W, 3) uint8 images (:func:`paper_repro.render.render_meshes`).
+    nearest : the rendered nearest training shape of each sample, same sizes.
+    distances : Chamfer distance of each sample to its nearest training shape (squared
+        unit-cube units, as ``per_sample["nearest_train_cd"]``); shown ×1000 above each column.
+    test_distance : the test shapes' own median nearest-train distance (the reference's
+        ``nearest_train_cd``), quoted under the title as the scale of "different"; None leaves it out.
+    title : replaces the default first line of the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure with two rows of ``len(samples)`` image axes (samples on top);
+    not saved.
+    """
+    samples, nearest, distances = list(samples), list(nearest), [float(d) for d in distances]
+    if not len(samples) == len(nearest) == len(distances):
+        raise ValueError(f"{len(samples)} samples, {len(nearest)} nearest shapes and {len(distances)} distances")
+    labels = [f"CD\u00d71000 = {1000 * d:.2f}" for d in distances]
+    title = title or "Samples (top) and their nearest training shapes (bottom)"
+    if test_distance is not None:
+        title += ("\ntest shapes to their nearest training shape: "
+                  f"median CD\u00d71000 = {1000 * float(test_distance):.2f}")
+    if not samples:  # e.g. the smoke profile's models draw no surface
+        fig = Figure(figsize=(6, 1.5))
+        fig.text(0.5, 0.5, f"{title}\n(no sample with a surface to show)", ha="center", va="center")
+        return fig
+    return collage([samples, nearest], row_labels=["sample", "nearest training shape"], col_labels=labels,
+                   cell_size=1.8, title=title)

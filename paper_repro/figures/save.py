@@ -31,7 +31,7 @@ EXPECTED_FIGURES: dict[str, tuple[str, ...]] = {
     "06_collage": ("fig3_collage",),
     "07_interpolation": ("fig7_interpolation", "sec5_latent_arithmetic"),
     "08_rendered_scene": ("fig4_rendered_scene",),
-    "09_evaluation": ("sec5_evaluation_spectra", "sec5_evaluation_metrics"),
+    "09_evaluation": ("sec5_evaluation_spectra", "sec5_evaluation_metrics", "sec5_novelty"),
 }
 
 
