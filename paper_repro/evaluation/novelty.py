@@ -47,14 +47,13 @@ def novelty_pairs(results: Mapping[str, Any], category: str, *, row: str = NOVEL
         unit-cube units).
     test_distance : the test shapes' own median nearest-train distance, or None.
     """
-    profile_name = results["profile"]["name"] if isinstance(results["profile"], Mapping) else results["profile"]
+    profile_name = results["profile"]["name"]
     profile = load_profile(profile_name)
     entry = results["classes"][category]
     per_sample = entry["rows"][row]["per_sample"]
     picked = [i for i, j in enumerate(per_sample["nearest_train_index"]) if j is not None][:count]
-    reference = (entry.get("reference") or {}).get("metrics", {}).get("nearest_train_cd")
-    test_distance = None if reference is None else float(reference["estimate"] if isinstance(reference, Mapping)
-                                                         else reference)
+    reference = entry["reference"]["metrics"].get("nearest_train_cd")  # the test shapes' own median
+    test_distance = None if reference is None else float(reference)
     if not picked:
         return [], [], [], test_distance
     folder = Path(dataset) if dataset is not None else ensure_dataset(profile, [category], progress=False)
