@@ -107,6 +107,10 @@ class DataConfig:
         side to ``1 - 2 * padding`` of the unit cube.
     truncation : world-unit distance mapped to +-1 when fields are scaled for the tanh
         generators: ``clip(sdf / truncation, -1, 1)``. Stored datasets keep raw distances.
+    sdf_band : world units, or None. None: the builder stores the exact field everywhere.
+        A band ``b >= truncation``: exact wherever ``|sdf| < b`` and ``+-b`` beyond
+        (:func:`~paper_repro.geometry.mesh_to_sdf` with ``band=b``, several times faster);
+        the scaled fields the generators see are the same for every ``truncation <= b``.
     split : train / val / test fractions, assigned deterministically per shape.
     seed : seed of the procedural shapes and of the split.
     """
@@ -116,6 +120,7 @@ class DataConfig:
     count: int = 512
     padding: float = 0.05
     truncation: float = 0.25
+    sdf_band: float | None = None
     split: tuple[float, float, float] = (0.8, 0.1, 0.1)
     seed: int = 0
 
@@ -271,6 +276,10 @@ class Profile:
             raise ConfigError(f"profile {self.name!r}: unknown spectral.mask {self.spectral.mask!r}")
         if abs(sum(self.data.split) - 1.0) > 1e-6:
             raise ConfigError(f"profile {self.name!r}: data.split must sum to 1, got {self.data.split}")
+        band = self.data.sdf_band
+        if band is not None and not (math.isfinite(band) and band >= self.data.truncation):
+            raise ConfigError(f"profile {self.name!r}: data.sdf_band must be >= data.truncation "
+                              f"({self.data.truncation}) or null, got {band}: the scaled fields would not be exact")
 
 
 def _numeric_bounds(p: "Profile"):

@@ -164,9 +164,12 @@ def samples_dir(profile: str, category: str, model: str) -> Path:
     return build_dir() / "samples" / profile / category / model
 
 
-def dataset_dir(source: str, resolution: int, root: Path | None = None) -> Path:
-    """Folder of one built dataset, e.g. ``data/procedural/r64``; one sub-folder per class."""
-    return (Path(root) if root is not None else data_dir()) / source / f"r{int(resolution)}"
+def dataset_dir(source: str, resolution: int, root: Path | None = None, band: float | None = None) -> Path:
+    """Folder of one built dataset, e.g. ``data/procedural/r64``, or ``r64-band0.125`` for a
+    field stored exact within a band (:attr:`~paper_repro.config.DataConfig.sdf_band`);
+    one sub-folder per class."""
+    name = f"r{int(resolution)}" + ("" if band is None else f"-band{float(band):g}")
+    return (Path(root) if root is not None else data_dir()) / source / name
 
 
 def shapenet_root() -> Path | None:

@@ -352,3 +352,42 @@ def test_a_built_dataset_is_found_while_another_run_holds_its_lock(tmp_path):
         assert ensure_dataset(smoke, ["chair"], root=tmp_path, progress=False) == folder
         with pytest.raises(FolderLockedError):  # an incomplete one still needs the lock to build
             ensure_dataset(load_profile("smoke", data={"count": 13}), ["chair"], root=tmp_path, progress=False)
+
+
+def test_banded_build_is_the_exact_field_within_the_band_and_its_own_dataset(tmp_path):
+    """``band=b``: every stored value with ``|sdf| < b`` equals the exact build's bit for bit,
+    every other is exactly ``+-b`` with the exact sign; the band is part of the key (the exact
+    dataset's key and hash are as without bands), and a folder of one refuses the other."""
+    exact_dir, band_dir = tmp_path / "exact", tmp_path / "band"
+    band = 2.5 / R
+    build(exact_dir, categories=["chair"], count=3)
+    build(band_dir, categories=["chair"], count=3, band=band)
+    exact = np.load(exact_dir / "chair" / "sdf.npy")
+    banded = np.load(band_dir / "chair" / "sdf.npy")
+    inside = np.abs(exact) < band
+    assert 0.05 < inside.mean() < 0.95  # the band cuts through every shape's field
+    np.testing.assert_array_equal(banded[inside], exact[inside])
+    np.testing.assert_array_equal(banded[~inside], np.where(exact[~inside] > 0, band, -band).astype(np.float32))
+    m_exact, m_band = load_manifest(exact_dir, "chair"), load_manifest(band_dir, "chair")
+    key = lambda out: json.loads(next((out / "chair" / "shapes").glob("*.json")).read_text())["key"]  # noqa: E731
+    assert "sdf_band" not in m_exact["build"] and "sdf_band" not in key(exact_dir)
+    assert m_band["build"]["sdf_band"] == band and key(band_dir)["sdf_band"] == band
+    assert m_band["manifest_hash"] != m_exact["manifest_hash"]
+    with pytest.raises(ValueError, match="sdf_band None \\(asked: 0.15625\\)"):
+        build(exact_dir, categories=["chair"], count=3, band=band)
+    with pytest.raises(ValueError, match="band must be a positive"):
+        build(tmp_path / "bad", categories=["chair"], count=3, band=0.0)
+    # A scaling wider than the band would see clamped fields: refused, naming both.
+    assert load_split(band_dir, "chair", "all", truncation=band).shape[0] == 3
+    with pytest.raises(ValueError, match="exact only within 0.15625.*truncation 0.25"):
+        load_split(band_dir, "chair", "train", truncation=0.25)
+
+
+def test_a_profile_band_picks_its_own_folder_and_must_cover_the_truncation(tmp_path):
+    profile = load_profile("smoke", data={"count": 2, "sdf_band": 0.25, "truncation": 0.125})
+    path = ensure_dataset(profile, ["table"], root=tmp_path, workers=1, progress=False)
+    assert path == tmp_path / "procedural" / f"r{profile.data.resolution}-band0.25"
+    assert np.abs(load_split(path, "table", "all")).max() == np.float32(0.25)
+    with pytest.raises(ValueError, match="sdf_band must be >= data.truncation"):
+        load_profile("smoke", data={"sdf_band": 0.1, "truncation": 0.125})
+    assert load_profile("paper").data.sdf_band >= load_profile("paper").data.truncation

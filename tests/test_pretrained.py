@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from paper_repro import pretrained
-from paper_repro.config import CATEGORIES, load_profile, profile_to_dict
+from paper_repro.config import CATEGORIES, load_profile, profile_from_dict, profile_to_dict
 from paper_repro.models import sample_z
 from paper_repro.paths import (
     BUILD_ENV,
@@ -64,7 +64,8 @@ def test_shipped_generator_loads_weights_only_with_its_provenance(category, kind
     assert {v.dtype for v in raw["generator"].values() if v.is_floating_point()} == {torch.float16}
     # The files shipped beside it describe the same run: profile, dataset, length.
     profile = load_profile(folder / CONFIG_NAME)
-    assert raw["profile"] == profile_to_dict(profile)
+    # (settings added since the run was trained read as their defaults, as the loader reads them)
+    assert profile_to_dict(profile_from_dict(raw["profile"])) == profile_to_dict(profile)
     header = config_header(folder / CONFIG_NAME)
     assert header["kind"] == kind and header["category"] == category
     assert header["manifest_hash"] == raw["manifest_hash"] and header["git_rev"] == raw["git_rev"]

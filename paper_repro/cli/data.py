@@ -45,6 +45,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--shard", default="0/1", help="build every n-th shape starting at i, as 'i/n' (default 0/1)")
     parser.add_argument("--seed", type=int, default=None, help="seed of the procedural shapes and of the split")
     parser.add_argument("--padding", type=float, default=None, help="normalize_mesh padding, in [0, 0.45)")
+    band = parser.add_mutually_exclusive_group()
+    band.add_argument("--band", type=float, default=None,
+                      help="store the SDF exact within this distance of the surface (unit-cube units) and "
+                           "clamped beyond: several times faster; must be >= the truncation you train with "
+                           "(default: the profile's data.sdf_band, exact everywhere for smoke and cpu)")
+    band.add_argument("--exact", action="store_true", help="exact everywhere, whatever the profile's sdf_band")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace a class folder that holds a dataset of other parameters")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -71,17 +77,19 @@ def run(args: argparse.Namespace) -> int:
     if source == "meshes" and args.meshes is None:
         raise DatasetError("--source meshes needs --meshes DIR (the folder of your meshes)")
     resolution = data.resolution if args.resolution is None else args.resolution
+    band = None if args.exact else data.sdf_band if args.band is None else args.band
     count = args.count if args.count is not None else (data.count if source == "procedural" else None)
-    out = args.out or paths.dataset_dir(source, resolution)
+    out = args.out or paths.dataset_dir(source, resolution, band=band)
     root = args.meshes if source == "meshes" else (args.shapenet_root or paths.shapenet_root())
     if args.profile is None and args.resolution is None:
         print(f"paper-repro data: building the {profile_name} profile's dataset ({source}, {resolution}^3"
+              + (f", exact within {band}" if band is not None else "")
               + (f", {count} shapes per class" if count else "") + f") into {out}", file=sys.stderr)
     report = build_dataset(
         source, classes, resolution, count, out, workers=args.workers, shard=args.shard,
         seed=data.seed if args.seed is None else args.seed,
         padding=data.padding if args.padding is None else args.padding,
-        root=root, split=data.split, overwrite=args.overwrite,
+        root=root, split=data.split, band=band, overwrite=args.overwrite,
         progress=not args.no_progress,
     )
     for c in report.classes.values():

@@ -53,7 +53,8 @@ def _validation_fields(args: argparse.Namespace, profile):
 
     folder = args.dataset_dir if args.dataset_dir is not None else ensure_dataset(
         profile, [args.category], root=args.data_root, progress=False)
-    return load_split(folder, args.category, "val", resolution=profile.data.resolution)
+    return load_split(folder, args.category, "val", resolution=profile.data.resolution,
+                      truncation=profile.data.truncation)
 
 
 def run(args: argparse.Namespace) -> int:

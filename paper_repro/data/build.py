@@ -27,7 +27,8 @@ One writer at a time per class folder (a lock file naming its PID; a stale lock 
 
 Identity
 --------
-A shape's key is what its field *is* a function of: source, class, resolution, padding,
+A shape's key is what its field *is* a function of: source, class, resolution, padding, the
+band if any (``sdf_band``),
 :data:`paper_repro.geometry.SDF_ALGORITHM_VERSION` (the mesh -> field computation), and the input itself: the procedural
 ``(seed, GENERATOR_VERSION)``, or the SHA-256 of a mesh file's bytes (an edited mesh is
 rebuilt; a moved one with the same bytes and id is not). Never the text of the source code:
@@ -40,7 +41,10 @@ Stored values
 :mod:`paper_repro.grid`), computed by :func:`paper_repro.geometry.mesh_to_sdf` after
 :func:`paper_repro.geometry.normalize_mesh`. The scaling the generators train on,
 ``clip(sdf / truncation, -1, 1)``, is applied when training, with the training profile's
-``data.truncation``: one dataset serves every scaling.
+``data.truncation``: one dataset serves every scaling. A banded dataset (``band=b``,
+``data.sdf_band``, folder ``r<R>-band<b>``) stores the exact field where ``|sdf| < b`` and
+``+-b`` beyond: the same scaled fields for every ``truncation <= b``, and training refuses
+a larger truncation on it.
 
 Faults
 ------
@@ -184,7 +188,8 @@ def _build_one(task: ShapeTask) -> dict:
         vertices, faces, info = _load_input(task)
         record.update(info, n_vertices=int(len(vertices)), n_faces=int(len(faces)))
         normalized, norm = geometry.normalize_mesh(vertices, padding=task.padding)
-        sdf = np.asarray(geometry.mesh_to_sdf(normalized, faces, task.resolution), dtype=np.float32)
+        sdf = np.asarray(geometry.mesh_to_sdf(normalized, faces, task.resolution, band=task.band),
+                         dtype=np.float32)
         r = task.resolution
         if sdf.shape != (r, r, r):
             raise geometry.MeshError(f"{task.label()}: SDF has shape {sdf.shape}, expected {(r, r, r)}")
@@ -365,6 +370,7 @@ def build_dataset(
     padding: float = 0.05,
     root: str | Path | None = None,
     split: Sequence[float] = DataConfig.split,
+    band: float | None = None,
     overwrite: bool = False,
     progress: bool = True,
 ) -> BuildReport:
@@ -386,6 +392,9 @@ def build_dataset(
     padding : passed to :func:`paper_repro.geometry.normalize_mesh`.
     root : the ShapeNetCore tree, or the folder of meshes.
     split : train / val / test fractions (:attr:`paper_repro.config.DataConfig.split`).
+    band : world units, or None (exact everywhere): store ``mesh_to_sdf(..., band=band)``,
+        exact where ``|sdf| < band`` and ``+-band`` beyond (:attr:`~paper_repro.config.DataConfig.sdf_band`).
+        Part of the dataset's key: another band is another dataset.
     overwrite : replace a class folder that holds a dataset of other parameters (otherwise
         that is an error).
     progress : show a tqdm bar (skipped shapes are always reported on stderr).
@@ -405,12 +414,14 @@ def build_dataset(
     categories = list(categories)
     workers = default_workers() if workers is None else int(workers)
     check_build_arguments(source, categories, resolution, count, float(padding), split, workers)
+    if band is not None and not (np.isfinite(band) and band > 0):
+        raise DatasetError(f"--band must be a positive distance in unit-cube units, got {band}")
     shard_i, shard_n = parse_shard(shard)
     out_dir = check_writable(Path(out_dir), what="dataset folder")
     if source != "procedural" and root is None:
         raise DatasetError(f"--source {source} needs " + ("--shapenet-root (or $PAPER_REPRO_SHAPENET)"
                                                           if source == "shapenet" else "--meshes DIR"))
-    plans = [plan_class(source, c, resolution, count, out_dir, seed, padding, split, root) for c in categories]
+    plans = [plan_class(source, c, resolution, count, out_dir, seed, padding, split, root, band) for c in categories]
     with contextlib.ExitStack() as locks:
         for plan in plans:
             # One writer per shard of a class folder: shards build disjoint shapes, so they may
@@ -516,7 +527,7 @@ def ensure_dataset(profile: Profile | str, categories: Sequence[str] | None = No
     buildable = procedural.GENERATORS if data.source == "procedural" else shapenet.SYNSETS
     own = [c for c in categories if data.source == "meshes" or c not in buildable]
     if own:
-        out = paths.dataset_dir("meshes", data.resolution, root)
+        out = paths.dataset_dir("meshes", data.resolution, root, data.sdf_band)
         if len(own) != len(categories):
             raise DatasetError(f"classes {own} are your own (source 'meshes') and {sorted(set(categories) - set(own))} "
                                f"are {data.source}: use them one source at a time")
@@ -526,18 +537,18 @@ def ensure_dataset(profile: Profile | str, categories: Sequence[str] | None = No
                                    f"`paper-repro data --source meshes --meshes DIR --class {c} --resolution {data.resolution}`")
             load_split(out, c, "all", resolution=data.resolution)  # checks manifest, array, resolution
         return out
-    out = paths.dataset_dir(data.source, data.resolution, root)
+    out = paths.dataset_dir(data.source, data.resolution, root, data.sdf_band)
     is_shapenet = data.source == "shapenet"
     count, source_root = (None, paths.shapenet_root()) if is_shapenet else (data.count, None)
     # Already built: no lock needed to read it (a merge replaces files atomically), so runs
     # started together on one dataset do not refuse each other.
     if all(_is_complete(plan_class(data.source, c, data.resolution, count, out, data.seed, data.padding, data.split,
-                                   source_root)) for c in categories):
+                                   source_root, data.sdf_band)) for c in categories):
         return out
     report = build_dataset(
         data.source, categories, data.resolution, count, out,
         workers=workers, seed=data.seed, padding=data.padding, split=data.split,
-        root=source_root, progress=progress,
+        band=data.sdf_band, root=source_root, progress=progress,
     )
     empty = [c for c, r in report.classes.items() if not r.merged or r.ok == 0]
     if empty:

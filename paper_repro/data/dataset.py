@@ -138,7 +138,7 @@ def verify_array(path: Path, manifest: dict, array: np.ndarray, full: bool = Fal
 
 
 def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, resolution: int | None = None,
-               verify: str = "sample") -> np.ndarray:
+               truncation: float | None = None, verify: str = "sample") -> np.ndarray:
     """The fields of one split (or ``"all"``) of one class.
 
     Parameters
@@ -148,6 +148,8 @@ def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, 
     split : ``"train"``, ``"val"``, ``"test"`` or ``"all"``.
     resolution : when given, the resolution the caller's profile needs; a dataset built for
         another one is a :class:`DatasetError` naming both.
+    truncation : when given, the scaling the caller trains with; a dataset stored exact only
+        within a smaller band (``build.sdf_band``) is a :class:`DatasetError`.
     verify : ``"sample"`` (default: file size and a hash of sampled rows) or ``"full"``
         (every value against the recorded SHA-256; reads the whole file).
 
@@ -163,6 +165,11 @@ def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, 
     if resolution is not None and int(resolution) != r:
         raise DatasetError(f"{Path(dataset_dir) / category}: dataset built at {r}^3, but the profile needs "
                            f"{int(resolution)}^3 (build one with `paper-repro data --resolution {int(resolution)}`)")
+    band = manifest["build"].get("sdf_band")
+    if truncation is not None and band is not None and float(truncation) > float(band):
+        raise DatasetError(f"{Path(dataset_dir) / category}: dataset stored exact only within {band} of the surface, "
+                           f"but the profile scales by truncation {truncation}: its fields would be clamped "
+                           f"(build one with `paper-repro data --band B` for some B >= {truncation}, or without --band)")
     if split == "all":
         lo, hi = 0, manifest["n_ok"]
     elif split in SPLITS:

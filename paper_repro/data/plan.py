@@ -91,6 +91,7 @@ class ShapeTask:
     path: str | None = None  # file sources: absolute path of the mesh
     rel_path: str | None = None  # file sources: path relative to the root, as recorded
     file_type: str | None = None  # file sources: format told from the content
+    band: float | None = None  # mesh_to_sdf's band (None: exact everywhere)
 
     @property
     def npy(self) -> Path:
@@ -147,10 +148,14 @@ def _file_items(source: str, category: str, root: Path, count: int | None) -> li
     return [(i, sid, str(p), Path(p).relative_to(root).as_posix(), fmt) for i, (sid, p, fmt) in enumerate(found)]
 
 
-def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root) -> ClassPlan:
+def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root, band=None) -> ClassPlan:
     class_dir = Path(out_dir) / category
     key = {"source": source, "category": category, "resolution": int(resolution), "padding": float(padding),
            "sdf_version": geometry.SDF_ALGORITHM_VERSION}
+    # A band changes the stored values beyond it: part of the key. Absent when exact, so the
+    # exact datasets keep the identity they had before bands existed.
+    banded = {} if band is None else {"sdf_band": float(band)}
+    key.update(banded)
     identity: dict[str, Any] = {"sdf_version": geometry.SDF_ALGORITHM_VERSION}
     provenance: dict[str, Any] = {"git_revision": git_revision()}
     if source == "procedural":
@@ -169,7 +174,7 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
         ShapeTask(category=category, index=i, shape_id=sid, source=source, seed=int(seed), resolution=int(resolution),
               padding=float(padding), split=assign_split(category, sid, seed, split),
               key=dict(key, id=sid, path=rel, **({"content_sha256": h} if p is not None else {})),
-              class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt)
+              class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt, band=banded.get("sdf_band"))
         for (i, sid, p, rel, fmt), h in zip(items, hashes)
     ]
     build = {
@@ -182,12 +187,13 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
         "split_fractions": [float(f) for f in split],
         "generator_version": procedural.GENERATOR_VERSION if source == "procedural" else None,
         "ids_sha256": canonical_hash([t.shape_id for t in tasks]),
+        **banded,
     }
     return ClassPlan(category, class_dir, tasks, build, identity, provenance)
 
 
 #: Build parameters that define a dataset folder: another value there is another dataset.
-_DEFINING = ("source", "category", "resolution", "padding", "seed", "split_fractions")
+_DEFINING = ("source", "category", "resolution", "padding", "seed", "split_fractions", "sdf_band")
 
 
 def _existing_build(class_dir: Path) -> dict | None:
@@ -199,7 +205,8 @@ def _existing_build(class_dir: Path) -> dict | None:
     for record_path in sorted(shards.glob("*.json"))[:1] if shards.is_dir() else []:
         key = (read_json(record_path) or {}).get("key") or {}
         return {"source": key.get("source"), "category": key.get("category"), "resolution": key.get("resolution"),
-                "padding": key.get("padding"), "seed": key.get("seed", None), "split_fractions": None}
+                "padding": key.get("padding"), "seed": key.get("seed", None), "split_fractions": None,
+                "sdf_band": key.get("sdf_band")}
     return None
 
 
@@ -208,8 +215,8 @@ def check_folder(plan: ClassPlan, overwrite: bool) -> None:
     old = _existing_build(plan.class_dir)
     if old is None:
         return
-    new = {k: plan.build[k] for k in _DEFINING}
-    differ = [k for k in _DEFINING if old.get(k) is not None and old[k] != new[k]
+    new = {k: plan.build.get(k) for k in _DEFINING}
+    differ = [k for k in _DEFINING if (old.get(k) is not None or k == "sdf_band") and old.get(k) != new[k]
               and not (k == "seed" and plan.build["source"] != "procedural")]
     if not differ:
         return

@@ -257,14 +257,14 @@ def _run(spec: KindSpec, kind: str, profile: Profile, fields: np.ndarray, out_di
                        trainer.skip.rate, trainer.seconds)
 
 
-def _load_dataset(dataset_dir: Path, category: str, resolution: int) -> tuple[np.ndarray, str]:
+def _load_dataset(dataset_dir: Path, category: str, resolution: int, truncation: float) -> tuple[np.ndarray, str]:
     """The training split and the manifest hash of ``category``, checked to be built at the
-    profile's ``resolution``, or a :class:`TrainingDataError`."""
+    profile's ``resolution`` and exact up to its ``truncation``, or a :class:`TrainingDataError`."""
     if not dataset_dir.is_dir():
         what = "is a file, not a dataset folder" if dataset_dir.exists() else "does not exist"
         raise TrainingDataError(f"dataset folder {dataset_dir} {what}")
     try:
-        fields = load_split(dataset_dir, category, "train", resolution=resolution)
+        fields = load_split(dataset_dir, category, "train", resolution=resolution, truncation=truncation)
         manifest_hash = load_manifest(dataset_dir, category)["manifest_hash"]
     except (FileNotFoundError, ValueError, KeyError) as exc:
         raise TrainingDataError(f"dataset {dataset_dir}, class {category!r}: {exc}") from None
@@ -316,7 +316,8 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
             dataset_dir = ensure_dataset(profile, [category], root=data_root, progress=progress and ctx.is_main)
             if ctx.is_main:
                 barrier(ctx)
-        fields, manifest_hash = _load_dataset(Path(dataset_dir), category, profile.data.resolution)
+        fields, manifest_hash = _load_dataset(Path(dataset_dir), category, profile.data.resolution,
+                                              profile.data.truncation)
         return train_on_arrays(kind, profile, fields, out_dir, category=category, manifest_hash=manifest_hash,
                                device=ctx.device, resume=resume, progress=progress, overwrite=overwrite,
                                deterministic=deterministic, on_checkpoint=on_checkpoint)
