@@ -14,8 +14,9 @@ subdivision quadruples the faces: 2 -> 94k, 3 -> 375k faces), each normalized by
 - ``ours``: ``mesh_to_sdf(V, F, R)`` (Eq. 1: hidden faces clipped), exact everywhere;
 - ``ours-all``: ``mesh_to_sdf(V, F, R, clip_hidden=False)``, distance to every face, which is
   what the reference and ``igl`` measure;
-- ``band .25`` / ``band 3v``: ``mesh_to_sdf(V, F, R, band=b)`` with ``b = 0.25`` (the largest
-  truncation of the profiles, unit-cube units) and ``b = 3/32`` (3 voxels at 32^3).
+- ``band .25`` / ``band .125`` / ``band 3v``: ``mesh_to_sdf(V, F, R, band=b)`` with ``b = 0.25`` (the largest
+  truncation of the profiles, unit-cube units), ``b = 0.125`` (the paper profile's builder band,
+  ``data.sdf_band``) and ``b = 3/32`` (3 voxels at 32^3).
 
 Columns: best wall time of ``--repeat`` interleaved runs, speed-up over ``igl``, max |error|,
 sign agreement with the exact winding number (points exactly on the surface excluded). The
@@ -56,7 +57,7 @@ from paper_repro.grid import grid_points  # noqa: E402
 from paper_repro.paths import MESHES_DIR  # noqa: E402
 
 MESHES = ("chair_6boxes.obj", "fuze.obj", "spot.obj", "spot_holes.obj", "counter.stl")
-BANDS = {"band .25": 0.25, "band 3v": 3 / 32}
+BANDS = {"band .25": 0.25, "band .125": 0.125, "band 3v": 3 / 32}
 
 
 def mesh(spec: str) -> tuple[str, np.ndarray, np.ndarray]:

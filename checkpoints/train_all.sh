@@ -19,10 +19,10 @@ dataset=()
 # Items are class:kind[:steps]; steps overrides the profile's train.steps for that model.
 # Order: what the figures need first (the LFG and HFG of the chair), then the rest. At the cpu
 # profile the lengths are the shipped models' (each checkpoint's command.txt), chosen from the
-# quality monitor's curves (README, "Status"): LFG 3000, chair HFG 2000 (the profile's
+# quality monitor's curves (README, "Status"): LFG 3000 (car 1500), chair HFG 2000 (the profile's
 # train.steps), other HFGs 1500, voxel baselines 1000.
 default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
-[ "$profile" = cpu ] && default_order="chair:lfg:3000 chair:hfg table:lfg:3000 car:lfg:3000 chair:voxel:1000 \
+[ "$profile" = cpu ] && default_order="chair:lfg:3000 chair:hfg table:lfg:3000 car:lfg:1500 chair:voxel:1000 \
 table:hfg:1500 car:hfg:1500 table:voxel:1000 car:voxel:1000"
 order=${TRAIN_ORDER:-$default_order}
 for item in $order; do

@@ -30,9 +30,9 @@ voxel_train:
   instance_noise: 0.1
 train:
   batch_size: 16
-  # The shipped models' own lengths (LFG 3000, other HFGs 1500, voxel 1000) are in
-  # checkpoints/train_all.sh and each command.txt; notebooks run with train=True use this
-  # value for every model.
+  # The shipped models' own lengths (LFG 3000, car LFG 1500, chair HFG 2000, other HFGs
+  # 1500, voxel 1000) are in checkpoints/train_all.sh and each command.txt; notebooks run
+  # with train=True use this value for every model.
   steps: 2000
   checkpoint_every: 200
   log_every: 10

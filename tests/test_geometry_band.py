@@ -72,6 +72,21 @@ def test_banded_soup_keeps_eq1(band):
     assert_banded(exact, geo.mesh_to_sdf(v, f, R, band=band), band)
 
 
+@pytest.mark.parametrize("band", [0.5 / R, 2 / R])
+def test_banded_car_clips_only_within_the_band(band):
+    """A procedural car: overlapping parts whose hidden faces are nearest up to ~1 voxel deep
+    (boundary up to ~3 voxels away). Banded, clipping looks only within the band (uncertified
+    cells at or beyond it are clamped unclipped), and the values are the exact field's within it."""
+    from paper_repro.data import make_shape
+
+    shape = make_shape("car", 1000, resolution=R)
+    v = geo.normalize_mesh(shape.vertices)[0]
+    exact = geo.mesh_to_sdf(v, shape.faces, R)
+    moved = np.abs(exact - geo.mesh_to_sdf(v, shape.faces, R, clip_hidden=False)) > 1e-6
+    assert (moved & (np.abs(exact) < band)).any() and (moved & (np.abs(exact) > band)).any()
+    assert_banded(exact, geo.mesh_to_sdf(v, shape.faces, R, band=band), band)
+
+
 def test_banded_open_soup():
     """spot_holes.obj is open: the sign is the fast winding number at every cell (no flood
     fill), the distance to the clipped soup only in the band."""

@@ -34,7 +34,9 @@ bound ``d(c) - rho`` (``rho``: the distance from ``c`` to its farthest cell cent
 ``b`` is settled; the others split into eight, down to single cells (:func:`_band_blocks`).
 A settled cell keeps its lower bound, which the flood fill may use as a distance (a smaller
 empty ball still holds no face), but never as an upper bound of a neighbour's distance. Signs
-and, within the band, values are those of the exact field; beyond it ``+-b``.
+and, within the band, values are those of the exact field; beyond it ``+-b``. Hidden faces
+only matter within the band too: an uncertified cell at ``d >= b`` is clamped without
+clipping, and the others clip only the faces within ``b`` of them.
 """
 
 from __future__ import annotations
@@ -120,17 +122,21 @@ def _clip_clusters(soup: _Soup, tol: float, pts: np.ndarray, radius: np.ndarray)
     return out
 
 
-def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None, known=None) -> np.ndarray:
+def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None, known=None,
+                    cap: float | None = None) -> np.ndarray:
     """``d`` with ``d[todo]`` replaced by the distance to the soup clipped to its boundary.
 
     A ``todo`` point's nearest boundary point lies within its bound (:func:`_upper_bounds`,
-    from the ``known`` points).
+    from the ``known`` points). With ``cap`` (a band) the bound is at most ``cap``: beyond it
+    the value is clamped anyway, so ``d[todo]`` becomes ``min(boundary distance, cap)``.
     Few points: those whose bound boxes overlap form a cluster, and only the faces inside the
     cluster's box are clipped (cut to it). Many points: the faces that some point's bound
     reaches are clipped whole, or all faces when the bounds are unknown.
     """
     pts = q[todo]
     bound = _upper_bounds(q, d, todo, resolution, known)
+    if cap is not None:
+        bound = np.minimum(bound, cap)
     d = d.copy()
     if np.isfinite(bound).all() and len(pts) <= 2000:
         # First within a radius just above the distance to all faces (hidden faces usually sit
@@ -312,8 +318,10 @@ def mesh_to_sdf(
             todo = np.zeros(len(q), dtype=bool)
             todo[near] = todo_n
             known = near & ~todo
+            # At d >= band the boundary distance (>= d) is clamped to the band whatever it is.
+            todo &= d < band
         if todo.any():
-            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known)
+            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known, band)
     if band is not None:
         d = np.minimum(d, band)
     out = np.where(w > 0.5, d, -d).astype(np.float32)

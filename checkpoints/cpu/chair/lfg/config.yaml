@@ -1,7 +1,7 @@
 # kind: lfg
 # category: chair
 # manifest_hash: 8816678c8ae79d3d090303aaa5bf1916a031e67807f6fb172227c28897ad1a15
-# git_rev: 04107bbedfb56efd4d879f51479731de8fbb18d3+dirty
+# git_rev: a02b03b388e3f987e87827fbf9a35c67552353d3
 # seed: 0
 name: cpu
 data:
@@ -42,7 +42,7 @@ voxel:
   kernel_size: 4
 train:
   batch_size: 16
-  steps: 1500
+  steps: 3000
   lr_g: 0.0005
   lr_d: 0.0002
   beta1: 0.5
@@ -54,7 +54,7 @@ train:
   checkpoint_every: 200
   log_every: 10
   seed: 0
-  num_threads: 0
+  num_threads: 1
 voxel_train:
   batch_size: null
   lr_g: 0.0025

@@ -1,7 +1,7 @@
 # kind: lfg
 # category: table
 # manifest_hash: 1885ae31bf7c5b0ec27a45b1e3bd2589b5eb8497079adb5a1cb4ff1a3415d9f1
-# git_rev: 04107bbedfb56efd4d879f51479731de8fbb18d3+dirty
+# git_rev: a02b03b388e3f987e87827fbf9a35c67552353d3
 # seed: 0
 name: cpu
 data:
@@ -42,7 +42,7 @@ voxel:
   kernel_size: 4
 train:
   batch_size: 16
-  steps: 1500
+  steps: 3000
   lr_g: 0.0005
   lr_d: 0.0002
   beta1: 0.5
@@ -54,7 +54,7 @@ train:
   checkpoint_every: 200
   log_every: 10
   seed: 0
-  num_threads: 0
+  num_threads: 1
 voxel_train:
   batch_size: null
   lr_g: 0.0025
