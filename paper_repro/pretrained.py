@@ -118,14 +118,16 @@ def ensure_all_trained(kind: str, profile_name: str, categories: Sequence[str] =
 
 
 def sampler_for(profile_name: str, category: str, *, train: bool = False, device: str = "cpu",
-                symmetry: str = "average", batch_size: int = 8, use_hfg: bool = True):
+                symmetry: str | None = None, batch_size: int = 8, use_hfg: bool = True):
     """A :class:`~paper_repro.sampling.Sampler` (LFG + HFG) of one class, trained if needed.
 
     ``symmetry`` is the test-time mirror symmetry (paper: enforced; see
-    :func:`paper_repro.sampling.symmetrize`); ``use_hfg=False`` gives LFG-only samples.
+    :func:`paper_repro.sampling.symmetrize`; None: :data:`~paper_repro.sampling.DEFAULT_SYMMETRY`);
+    ``use_hfg=False`` gives LFG-only samples.
     """
-    from .sampling import Sampler
+    from .sampling import DEFAULT_SYMMETRY, Sampler
 
+    symmetry = DEFAULT_SYMMETRY if symmetry is None else symmetry
     lfg = ensure_trained("lfg", profile_name, category, train=train)
     hfg = ensure_trained("hfg", profile_name, category, train=train) if use_hfg else None
     return Sampler.from_checkpoints(lfg, hfg, device=device, symmetry=symmetry, batch_size=batch_size)

@@ -7,11 +7,14 @@ by side: ``raw = L(z)``, ``low = sigma(raw)``, ``detail = H(low)`` and ``final =
 detail``. :class:`VoxelSampler` draws the voxel 3D-GAN baseline the same way.
 
 Mirror symmetry
-    The paper "enforces mirror symmetry at test time" without saying how. The default here,
-    ``"average"``, replaces a field by ``(f + mirror(f)) / 2``: the orthogonal projection onto
-    symmetric fields, so it changes each half as little as possible. ``"copy"`` writes the
-    ``x < 0`` half's mirror image over the ``x > 0`` half, as the original code did (any
-    defect of the kept half is duplicated). The mirror is ``x -> -x``, array axis
+    The paper "enforces mirror symmetry at test time" without saying how. The default,
+    :data:`DEFAULT_SYMMETRY` = ``"copy"``, writes the ``x < 0`` half's mirror image over the
+    ``x > 0`` half, as the original code did (any defect of the kept half is duplicated).
+    ``"average"`` replaces a field by ``(f + mirror(f)) / 2``: the orthogonal projection onto
+    symmetric fields, which changes each half least but, on samples that are not quite
+    symmetric, halves the power of their incoherent high frequencies and thins a part where it
+    meets a shifted mirror image (measured in the README's "Status": worst spectral band 0.51
+    against 0.29 with ``"copy"`` for chairs, 0.47 against 0.24 for tables). The mirror is ``x -> -x``, array axis
     :data:`paper_repro.grid.SYMMETRY_AXIS`, exact on the cell-centred grid. Both modes are
     linear, and they are applied to every stage after the networks ran (the networks see the
     paper's unsymmetrised data flow), so ``final == low + detail`` still holds exactly.
@@ -60,6 +63,7 @@ __all__ = [
     "STAGES",
     "Stages",
     "symmetrize",
+    "DEFAULT_SYMMETRY",
     "interpolate_latents",
     "latent_arithmetic",
     "SamplingError",
@@ -73,6 +77,8 @@ __all__ = [
 ]
 
 SYMMETRY_MODES = ("average", "copy", "none")
+#: The test-time symmetry of :class:`Sampler` and of the evaluation's symmetry row.
+DEFAULT_SYMMETRY = "copy"
 INTERPOLATIONS = ("linear", "slerp")
 #: Stage names in pipeline order (``detail`` is None without an HFG, or for the voxel model).
 STAGES = ("raw", "low", "detail", "final")
@@ -96,7 +102,7 @@ def check_at_least(what: str, value: int, least: int) -> None:
 
 
 # --------------------------------------------------------------------------- field helpers
-def symmetrize(field, axis: int = SYMMETRY_AXIS, mode: str = "average"):
+def symmetrize(field, axis: int = SYMMETRY_AXIS, mode: str = DEFAULT_SYMMETRY):
     """Make ``field`` mirror-symmetric about the grid's mid-plane normal to ``axis``.
 
     Parameters
@@ -192,7 +198,7 @@ class Stages:
     detail: np.ndarray | None
     final: np.ndarray
     kind: str = "sdf"
-    symmetry: str = "average"
+    symmetry: str = DEFAULT_SYMMETRY
     truncation: float = 0.25
 
     def __len__(self) -> int:
@@ -329,14 +335,14 @@ class Sampler(_LatentSampler):
     profile : gives the low-pass (``spectral.cutoff``, ``spectral.mask``, which must be the
         HFG's training split), ``data.truncation`` and ``lfg.z_dim``.
     device : where the networks run; results always come back to the host.
-    symmetry : one of :data:`SYMMETRY_MODES` (paper: enforced; default ``"average"``).
+    symmetry : one of :data:`SYMMETRY_MODES` (paper: enforced; default :data:`DEFAULT_SYMMETRY`).
     batch_size : latents per forward pass.
     """
 
     kind = "sdf"
 
     def __init__(self, lfg: nn.Module, hfg: nn.Module | None = None, *, profile: Profile, device="cpu",
-                 symmetry: str = "average", batch_size: int = 8):
+                 symmetry: str = DEFAULT_SYMMETRY, batch_size: int = 8):
         super().__init__(profile, profile.lfg.z_dim, device=device, symmetry=symmetry, batch_size=batch_size)
         self.lfg = _eval_on(lfg, self.device)
         self.hfg = None if hfg is None else _eval_on(hfg, self.device)
@@ -353,7 +359,7 @@ class Sampler(_LatentSampler):
         return out["low"] if out["detail"] is None else out["low"] + out["detail"]
 
     @classmethod
-    def from_checkpoints(cls, lfg_path, hfg_path=None, *, device="cpu", symmetry: str = "average",
+    def from_checkpoints(cls, lfg_path, hfg_path=None, *, device="cpu", symmetry: str = DEFAULT_SYMMETRY,
                          batch_size: int = 8) -> Sampler:
         """Load the generators with :func:`paper_repro.training.load_generator`.
 
@@ -379,8 +385,8 @@ class Sampler(_LatentSampler):
 class VoxelSampler(_LatentSampler):
     """The voxel 3D-GAN baseline: ``z -> (B, 1, R, R, R)`` sigmoid occupancy, meshed as cubes.
 
-    Its symmetry defaults to ``"none"``, the baseline as published; ask for ``"average"`` to
-    compare like with like.
+    Its symmetry defaults to ``"none"``, the baseline as published; ask for
+    :data:`DEFAULT_SYMMETRY` to compare like with like.
     """
 
     kind = "voxel"

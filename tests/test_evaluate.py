@@ -29,7 +29,7 @@ from paper_repro.evaluation import (
 )
 from paper_repro.geometry import scale_sdf
 from paper_repro.paths import RESULTS_ENV, results_path
-from paper_repro.sampling import Sampler, symmetrize
+from paper_repro.sampling import DEFAULT_SYMMETRY, Sampler, symmetrize
 
 KEYS = [m.key for m in METRICS]
 TRUNCATION = 0.25
@@ -195,8 +195,8 @@ def test_evaluate_table_json_and_markdown(smoke_run, scratch):
 def test_symmetry_row_is_the_symmetric_sampler(smoke_run):
     folders = {k: v["folder"] for k, v in smoke_run["classes"]["car"]["checkpoints"].items()}
     plain = Sampler.from_checkpoints(folders["lfg"], folders["hfg"], symmetry="none").sample(3, seed=0)
-    sym = Sampler.from_checkpoints(folders["lfg"], folders["hfg"], symmetry="average").sample(3, seed=0)
-    np.testing.assert_allclose(symmetrize(plain.final, mode="average"), sym.final, atol=1e-5)
+    sym = Sampler.from_checkpoints(folders["lfg"], folders["hfg"]).sample(3, seed=0)  # default symmetry
+    np.testing.assert_allclose(symmetrize(plain.final, mode=DEFAULT_SYMMETRY), sym.final, atol=1e-5)
 
 
 def test_load_or_evaluate_reuses_a_matching_result(smoke_run):

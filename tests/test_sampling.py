@@ -213,7 +213,7 @@ def test_command_line(category_dir, tmp_path):
             "--batch-size", "2"]
     assert cli_main(args) == 0
     manifest = json.loads((out / "samples.json").read_text())
-    assert manifest["n"] == 3 and manifest["symmetry"] == "average" and manifest["seed"] == 0
+    assert manifest["n"] == 3 and manifest["symmetry"] == "copy" and manifest["seed"] == 0
     assert np.load(out / "z.npy").shape == (3, ZDIM)
     for i in range(3):
         for stage in ("raw", "low", "detail", "final"):
@@ -234,6 +234,7 @@ def test_cli_spells_the_settings_of_the_library():
     from paper_repro.cli import sample as sample_cli
 
     assert sample_cli.SYMMETRY_MODES == sampling.SYMMETRY_MODES
+    assert sample_cli.DEFAULT_SYMMETRY == sampling.DEFAULT_SYMMETRY == "copy"
     assert sample_cli.MESH_FORMATS == mesh.MESH_FORMATS
     assert sample_cli.MESHABLE_STAGES == sampling.MESHABLE_STAGES
 

@@ -19,6 +19,7 @@ HELP = "sample shapes from trained models: fields, meshes, PNGs"
 
 # Spelled here so that building the parser imports no torch (tests pin them to the library's):
 SYMMETRY_MODES = ("average", "copy", "none")  # paper_repro.sampling.SYMMETRY_MODES
+DEFAULT_SYMMETRY = "copy"  # paper_repro.sampling.DEFAULT_SYMMETRY
 MESH_FORMATS = ("obj", "ply", "stl", "glb")  # paper_repro.mesh.MESH_FORMATS
 MESHABLE_STAGES = ("raw", "low", "final")  # paper_repro.sampling.MESHABLE_STAGES
 
@@ -50,7 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto (cuda when present)")
     parser.add_argument("--symmetry", choices=SYMMETRY_MODES, default=None,
-                        help="mirror symmetry about x = 0 (default: average; none for the voxel baseline)")
+                        help=f"mirror symmetry about x = 0 (default: {DEFAULT_SYMMETRY}, the original code's copy of "
+                             "the x < 0 half; none for the voxel baseline)")
     parser.add_argument("--out", type=Path, help="output folder (default build/samples/<profile>/<class>/<model>)")
     parser.add_argument("--save-fields", action="store_true", help="also write every stage's field as .npy")
     parser.add_argument("--formats", type=_csv(("png", *MESH_FORMATS)), default=["obj", "png"],
@@ -95,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
                                                batch_size=args.batch_size)
     else:
         sampler = Sampler.from_checkpoints(paths["lfg"], paths["hfg"], device=device,
-                                           symmetry=args.symmetry or "average", batch_size=args.batch_size)
+                                           symmetry=args.symmetry or DEFAULT_SYMMETRY, batch_size=args.batch_size)
     manifest = write_samples(
         sampler, sampler.sample_z(args.n, args.seed), out,
         formats=args.formats, stages=args.stages, save_fields=args.save_fields,

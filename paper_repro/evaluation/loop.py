@@ -35,7 +35,7 @@ from ..metrics import centred_bootstrap_interval, centred_interval, per_sample_i
 from ..paths import EVALUATION_MD, results_path
 from ..pretrained import ensure_trained, shipped_dir
 from ..provenance import git_revision
-from ..sampling import Sampler, VoxelSampler, symmetrize
+from ..sampling import DEFAULT_SYMMETRY, Sampler, VoxelSampler, symmetrize
 from ..spectral import band_energy, radial_power_spectrum
 from .report import (
     METRIC_BY_KEY,
@@ -394,7 +394,7 @@ def sample_rows(profile_name: str, category: str, n: int, *, seed: int = 0, devi
         RowSamples("LFG raw", stages.raw),
         RowSamples("LFG low-pass", stages.low),
         RowSamples("LFG + HFG", stages.final),
-        RowSamples("LFG + HFG + symmetry", symmetrize(stages.final, mode="average")),
+        RowSamples("LFG + HFG + symmetry", symmetrize(stages.final, mode=DEFAULT_SYMMETRY)),
     ]
     assert tuple(r.name for r in rows) == ROWS
     metas = {**sampler.meta, **voxel.meta}
