@@ -391,3 +391,17 @@ def test_a_profile_band_picks_its_own_folder_and_must_cover_the_truncation(tmp_p
     with pytest.raises(ValueError, match="sdf_band must be >= data.truncation"):
         load_profile("smoke", data={"sdf_band": 0.1, "truncation": 0.125})
     assert load_profile("paper").data.sdf_band >= load_profile("paper").data.truncation
+
+
+def test_data_command_band_flags(tmp_path, monkeypatch):
+    """``--band B`` builds a banded dataset into ``r<R>-band<B>``; ``--exact`` overrides a
+    profile's band; a bad band is a user error (exit 2), not a traceback."""
+    monkeypatch.setenv("PAPER_REPRO_DATA", str(tmp_path / "data"))
+    base = ["data", "--classes", "chair", "--count", "1", "--resolution", str(R), "--workers", "1", "--no-progress"]
+    assert main(base + ["--band", "0.125"]) == 0
+    banded = tmp_path / "data" / "procedural" / f"r{R}-band0.125"
+    assert load_manifest(banded, "chair")["build"]["sdf_band"] == 0.125
+    assert np.abs(load_split(banded, "chair", "all")).max() == np.float32(0.125)
+    assert main(base + ["--profile", "paper", "--exact"]) == 0  # paper's band 0.125, overridden
+    assert "sdf_band" not in load_manifest(tmp_path / "data" / "procedural" / f"r{R}", "chair")["build"]
+    assert main(base + ["--band", "-1", "--out", str(tmp_path / "bad")]) == 2
