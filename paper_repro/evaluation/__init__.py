@@ -28,7 +28,8 @@ with fixed seeds:
     That batch's final fields made mirror-symmetric by ``symmetrize(final,
     mode=DEFAULT_SYMMETRY)`` (``"copy"``, the original code's). Since the sampler symmetrises
     every stage after the networks ran and the operator is linear, this equals the final stage
-    of a sampler built with its default symmetry on the same latents (up to float rounding), without running the networks twice.
+    of a sampler built with its default symmetry on the same latents (up to float rounding),
+    without running the networks twice.
 
 Surfaces
     Reference shapes, training shapes and LFG/HFG samples are all meshed by
