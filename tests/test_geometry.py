@@ -18,9 +18,8 @@ import trimesh
 from skimage.measure import marching_cubes
 
 from paper_repro import geometry as geo
-from paper_repro.geometry.clip import _clip
+from paper_repro.data import make_shape
 from paper_repro.geometry.soup import _Soup
-from paper_repro.geometry.triangles import _distance_to
 from paper_repro.grid import cell_centres, grid_origin, grid_points, voxel_size
 from paper_repro.paths import MESHES_DIR
 
@@ -354,27 +353,30 @@ def test_open_spot_with_holes(testdata):
     assert np.mean(np.abs(np.abs(ours) - d) < 1e-6) > 0.99
 
 
-def test_counter_shells_local_and_global_clipping_agree(testdata):
-    """counter.stl: six closed shells that overlap a little (w = 2 in thin slabs), so a few
-    grid points are nearest to a hidden face. Those are clipped in small boxes around them;
-    clipping the faces near them whole (the other code path: propagation along faces, patches
-    of uncrossed faces) must give the same distances."""
-    v, f = testdata("counter.stl")
-    r = 48
+def _table_2():
+    """Procedural table 2 (generator seed 0), normalized as the dataset builder does."""
+    shape = make_shape("table", 2, 0, resolution=32)
+    v, _ = geo.normalize_mesh(shape.vertices, padding=0.05)
+    return v, shape.faces
+
+
+@pytest.mark.parametrize("case", ["counter.stl", "table 2"])
+def test_hidden_face_distances_equal_the_whole_clip(testdata, case):
+    """Where a hidden face is nearest, the value is the distance to the boundary: the same as
+    to every face of the whole soup clipped (``clip_to_boundary``, no bounds, no face
+    selection). counter.stl: six closed shells that overlap a little (w = 2 in thin slabs).
+    Procedural table 2 at 32^3: an earlier clipping in boxes around clusters of points kept a
+    hidden sliver there and measured 4 values up to 0.016 too near."""
+    v, f, r = (*testdata(case), 48) if case.endswith(".stl") else (*_table_2(), 32)
     p = grid_points(r)
     ours = geo.mesh_to_sdf(v, f, r).ravel()
     d = np.sqrt(igl.point_mesh_squared_distance(p, v, f)[0])
     changed = np.flatnonzero(np.abs(np.abs(ours) - d) > 1e-6)
-    assert np.all(np.abs(ours) >= d - 1e-6) and 0 < len(changed) < 100
+    assert np.all(np.abs(ours) >= d - 1e-6) and 0 < len(changed) < 2000
     some = np.r_[changed, np.random.default_rng(0).choice(len(p), 3000, replace=False)]
     assert np.all((ours[some] > 0) == (igl.winding_number(v, f, p[some]) > 0.5))
-    soup = _Soup(*geo.validate_mesh(v, f))
-    x = p[changed, None]
-    gap = np.linalg.norm(np.maximum(np.maximum(soup.lo[None] - x, x - soup.hi[None]), 0), axis=2)
-    # Every face that could hold a boundary point nearer than ours: the whole clip finds it.
-    near = (gap < np.abs(ours[changed])[:, None] + 1e-4).any(axis=0)
-    pieces = _clip(soup, voxel_size(r) / 16, near)
-    whole = _distance_to(p[changed], pieces)
+    bv, bf = geo.clip_to_boundary(v, f, voxel_size(r) / 16)
+    whole = np.sqrt(igl.point_mesh_squared_distance(p[changed], bv, bf)[0])
     assert np.abs(np.abs(ours[changed]) - whole).max() < 1e-6
 
 

@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 
 from .mesh_io import validate_mesh
-from .soup import _box_pairs, _Local, _patches, _Soup
-from .triangles import (_incentre, _inradius, _overlapping, _plane_section, _split, _split_by_segments,
+from .soup import _Local, _patches, _Soup
+from .triangles import (_incentre, _inradius, _overlapping, _plane_section, _split_by_segments,
                         _unit_normals)
 from .winding import _FAST_MIN_DISTANCE, _winding_exact, _winding_fast
 
@@ -168,64 +168,47 @@ def _propagated_jumps(soup, pieces, owner, ref_of, seg_owner, seg_other, seg, fr
     """
     n_piece = len(pieces)
     p = _incentre(pieces)
-    r = p[ref_of[owner]]
+    # Per segment (of face g = seg_other crossing its owner): the line's frame in the owner's
+    # plane (start a, unit direction u, normal m across it) and the owner's reference point r
+    # in that frame. Per pair only the piece's coordinates across and along the line remain.
+    a = seg[:, 0]
+    u = seg[:, 1] - a
+    length = np.linalg.norm(u, axis=1)
+    u = u / np.maximum(length, 1e-300)[:, None]
+    m = np.cross(normals[seg_owner], u)
+    ref = p[np.maximum(ref_of[seg_owner], 0)]
+    am, au = np.einsum("kj,kj->k", a, m), np.einsum("kj,kj->k", a, u)
+    sr = np.einsum("kj,kj->k", ref, m) - am
+    ur = np.einsum("kj,kj->k", ref, u) - au
+    turn = -np.sign(np.einsum("kj,kj->k", m, normals[seg_other]))
     order = np.argsort(seg_owner, kind="stable")  # all (piece, segment of its face) pairs
     so = seg_owner[order]
     first = np.searchsorted(so, owner, side="left")
     count = np.searchsorted(so, owner, side="right") - first
     k = np.repeat(np.arange(n_piece), count)
     sid = order[np.repeat(first, count) + (np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count))]
-    a = seg[sid, 0]
-    u = seg[sid, 1] - a
-    length = np.linalg.norm(u, axis=1)
-    u = u / np.maximum(length, 1e-300)[:, None]
-    m = np.cross(normals[owner[k]], u)  # in the face's plane, across the segment
-    sr = np.einsum("kj,kj->k", r[k] - a, m)
-    sp = np.einsum("kj,kj->k", p[k] - a, m)
+    sp = (p[k] * m[sid]).sum(axis=1) - am[sid]
+    up = (p[k] * u[sid]).sum(axis=1) - au[sid]
+    srk, lk = sr[sid], length[sid]
     tiny, margin = 1e-12 * soup.size, 1e-9 * soup.size
-    crosses_line = (sr * sp < 0) & (length > tiny)
-    x = r[k] + (sr / np.where(crosses_line, sr - sp, 1.0))[:, None] * (p[k] - r[k])
-    tau = np.einsum("kj,kj->k", x - a, u)
-    hit = crosses_line & (tau > margin) & (tau < length - margin)
-    graze = crosses_line & ~hit & (tau > -margin) & (tau < length + margin)
-    graze |= (length > tiny) & ((np.abs(sr) <= tiny) | (np.abs(sp) <= tiny))
-    step = -np.sign(np.einsum("kj,kj->k", m, normals[seg_other[sid]])) * np.where(sp > 0, 1.0, -1.0)
+    crosses_line = (srk * sp < 0) & (lk > tiny)
+    tau = ur[sid] + (srk / np.where(crosses_line, srk - sp, 1.0)) * (up - ur[sid])  # where r-p meets the line
+    hit = crosses_line & (tau > margin) & (tau < lk - margin)
+    graze = crosses_line & ~hit & (tau > -margin) & (tau < lk + margin)
+    graze |= (lk > tiny) & ((np.abs(srk) <= tiny) | (np.abs(sp) <= tiny))
+    step = turn[sid] * np.where(sp > 0, 1.0, -1.0)
     jump_front = np.bincount(k, weights=step * (hit & front[sid]), minlength=n_piece)
     jump_back = np.bincount(k, weights=step * (hit & back[sid]), minlength=n_piece)
     return jump_front, jump_back, np.bincount(k, weights=graze, minlength=n_piece) > 0
 
 
-def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, box=None) -> np.ndarray:
-    """:func:`clip_to_boundary` of the faces ``mask`` (F,) bool (all if None); (K, 3, 3) pieces.
-
-    With ``box = (lo, hi)`` (3,) each: only the parts of faces inside that box, cut off along
-    its planes and each tested on its own (the crossings outside the box are never looked for).
-    """
+def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None) -> np.ndarray:
+    """:func:`clip_to_boundary` of the faces ``mask`` (F,) bool (all if None); (K, 3, 3) pieces."""
     v, f = soup.v, soup.f
     eps = 1e-9 * soup.size
     tri_all, normals, lo, hi = soup.tri, soup.normals, soup.lo, soup.hi
     reach = 2e-4 * soup.size  # the side tests look this far off the surface
-    if box is not None:
-        near = np.flatnonzero(_overlapping(lo, hi, box[0] - reach, box[1] + reach))
-        local = _Local(soup, near)
-        chosen = np.zeros(len(f), dtype=bool)
-        chosen[near[_overlapping(lo[near], hi[near], box[0], box[1])]] = True
-        # Only crossings inside the box matter: cut the faces to it first and pair the pieces,
-        # whose boxes are small even where the faces are long slivers.
-        box_owner = np.flatnonzero(chosen)
-        box_pieces = tri_all[box_owner]
-        for axis in range(3):
-            for sign, bound in ((1.0, box[0][axis]), (-1.0, box[1][axis])):
-                box_pieces, parent = _split(box_pieces, sign * (box_pieces[:, :, axis] - bound), eps)
-                box_owner = box_owner[parent]
-                inside = (sign * (box_pieces[:, :, axis] - bound) >= -eps).all(axis=1)
-                box_pieces, box_owner = box_pieces[inside], box_owner[inside]
-        piece_pairs = _box_pairs(box_pieces.min(axis=1), box_pieces.max(axis=1), eps)
-        a, b = box_owner[piece_pairs[:, 0]], box_owner[piece_pairs[:, 1]]
-        code = np.unique(np.minimum(a, b) * len(f) + np.maximum(a, b))
-        pairs = np.column_stack([code // len(f), code % len(f)])
-        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    elif mask is None:
+    if mask is None:
         chosen = np.ones(len(f), dtype=bool)
         local = soup.everything()
         pairs = local.grid.pairs()
@@ -247,42 +230,44 @@ def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, box=None) -> 
     first = np.flatnonzero(np.r_[True, seg_owner[1:] != seg_owner[:-1]]) if len(seg_owner) else np.zeros(0, int)
     rank = np.arange(len(seg_owner)) - np.repeat(first, np.diff(np.r_[first, len(seg_owner)]))
     cut_faces = seg_owner[first]
-    if box is None:
-        pieces, owner = tri_all[cut_faces], cut_faces.copy()
-    else:  # every chosen face, cut to the box
-        order = np.argsort(box_owner, kind="stable")  # grouped by face, as the splitting expects
-        pieces, owner = box_pieces[order], box_owner[order]
+    pieces, owner = tri_all[cut_faces], cut_faces.copy()
     n_seg = np.diff(np.r_[first, len(seg_owner)])  # segments of each face in cut_faces (sorted)
+    finished = [], []  # pieces whose face has no segment left, and their faces
+    seg_lo, seg_hi = seg.min(axis=1) - 2 * eps, seg.max(axis=1) + 2 * eps
     for j in range(int(rank.max()) + 1 if len(rank) else 0):
         pos = np.minimum(np.searchsorted(cut_faces, owner), max(len(cut_faces) - 1, 0))
-        sel = (cut_faces[pos] == owner) & (n_seg[pos] > j) if len(cut_faces) else np.zeros(len(owner), bool)
-        s_idx = first[pos] + j
+        live = (cut_faces[pos] == owner) & (n_seg[pos] > j) if len(cut_faces) else np.zeros(len(owner), bool)
+        finished[0].append(pieces[~live])
+        finished[1].append(owner[~live])
+        pieces, owner, s_idx = pieces[live], owner[live], first[pos[live]] + j
+        # Only pieces whose box meets the segment's can be cut by it (the rest stay whole).
+        sel = np.all((pieces.min(axis=1) <= seg_hi[s_idx]) & (pieces.max(axis=1) >= seg_lo[s_idx]), axis=1)
         kids, parent = _split_by_segments(pieces[sel], seg[s_idx[sel]], normals[owner[sel]], eps)
         pieces = np.concatenate([pieces[~sel], kids])
         owner = np.concatenate([owner[~sel], owner[sel][parent]])
+    pieces = np.concatenate([*finished[0], pieces])
+    owner = np.concatenate([*finished[1], owner])
     solid = _inradius(pieces) > 1e-9 * soup.size  # dropping slivers moves distances by < 2e-9
     pieces, owner = pieces[solid], owner[solid]
 
     uncut = chosen.copy()
     uncut[cut_faces] = False
-    if box is None:  # whole uncrossed faces join the pieces
-        uncut_idx = np.flatnonzero(uncut)
-        pieces = np.concatenate([pieces, tri_all[uncut_idx]])
-        owner = np.concatenate([owner, uncut_idx])
+    uncut_idx = np.flatnonzero(uncut)  # whole uncrossed faces join the pieces
+    pieces = np.concatenate([pieces, tri_all[uncut_idx]])
+    owner = np.concatenate([owner, uncut_idx])
     if not soup.closed:
         leaves, flag = _refine_open(soup, local, pieces, normals[owner], tol)
         return leaves[flag]
-    return pieces[_closed_boundary(soup, local, pieces, owner, uncut, box, seg_owner, seg_other, seg, front, back)]
+    return pieces[_closed_boundary(soup, local, pieces, owner, uncut, seg_owner, seg_other, seg, front, back)]
 
 
-def _closed_boundary(soup, local, pieces, owner, uncut, box, seg_owner, seg_other, seg, front, back) -> np.ndarray:
+def _closed_boundary(soup, local, pieces, owner, uncut, seg_owner, seg_other, seg, front, back) -> np.ndarray:
     """(K,) bool: which pieces (K, 3, 3) of the faces ``owner`` (K,) of a closed soup are boundary.
 
     Pieces of a crossed face: one evaluation at the face's fattest piece, the others by
     propagation (:func:`_propagated_jumps`). Faces nothing crosses (``uncut`` (F,) bool) are
-    boundary all over or nowhere, like their neighbours across two-face edges (inside ``box``,
-    when the faces were cut to it): one evaluation per such patch, at its fattest piece. All
-    evaluations in one batch.
+    boundary all over or nowhere, like their neighbours across two-face edges: one evaluation
+    per such patch, at its fattest piece. All evaluations in one batch.
     """
     normals = soup.normals
     fat = _inradius(pieces)
@@ -304,7 +289,7 @@ def _closed_boundary(soup, local, pieces, owner, uncut, box, seg_owner, seg_othe
         direct = direct[ref_of[owner[direct]] != direct]
     simple = np.flatnonzero(plain)
     if len(simple):
-        label = _patches(soup, np.unique(owner[simple]), box)
+        label = _patches(soup, np.unique(owner[simple]))
         face_label = np.full(len(soup.f), -1, dtype=np.int64)
         face_label[np.unique(owner[simple])] = label
         patch = face_label[owner[simple]]

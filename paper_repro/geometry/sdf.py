@@ -23,10 +23,10 @@ pseudonormal at ``c`` (which libigl returns with the distance) says on which sid
 surface ``p`` is, crossing the surface at ``c`` changes ``w`` by exactly one, so ``c`` is
 boundary iff ``w(p)`` is 0 or 1 and the pseudonormal agrees. Only uncertified points (inside
 overlaps, at faces that coincide with a coplanar face, or all points of an open or
-non-manifold soup) are measured again, against the soup clipped (:func:`clip_to_boundary`) in
-small boxes around them, or as a whole when they are many. A watertight mesh without hidden
-faces pays only the certificate (topology and coplanar checks: ~5 % on spot.obj); an open one
-pays a clipping of all its faces.
+non-manifold soup) are measured again, against the faces that their upper bounds reach (or
+all faces where no bound is known) clipped to the boundary (:func:`clip_to_boundary`). A
+watertight mesh without hidden faces pays only the certificate (topology and coplanar checks:
+~5 % on spot.obj); an open one pays a clipping of all its faces.
 
 *Band.* With ``band = b`` only the cells that may lie within ``b`` of a face are queried one by
 one: blocks of ``8^3`` cells get one exact query at their centre ``c``, and a block whose lower
@@ -54,14 +54,17 @@ from .certificate import _uncertified
 from .clip import _clip
 from .mesh_io import MeshError, validate_mesh
 from .soup import _Soup
-from .triangles import _distance_to, _overlapping
+from .triangles import _distance_to, _near_points, _overlapping
 from .winding import _grid_winding, _winding
 
 __all__ = ["SDF_ALGORITHM_VERSION", "mesh_to_sdf"]
 
 #: Version of the values :func:`mesh_to_sdf` computes: raise it when a change moves any value
 #: (a refactor that keeps them keeps it), so datasets can be keyed on it, not on source text.
-SDF_ALGORITHM_VERSION = 1
+#: 2: hidden faces near few uncertified points are no longer clipped in boxes around clusters
+#: of points, which could keep a hidden sliver (values too near the surface, e.g. 4 cells of
+#: procedural table 2 at 32^3 by up to 0.016), but as faces whole, as for many points.
+SDF_ALGORITHM_VERSION = 2
 
 #: Edge, in cells, of the coarsest blocks of a banded field (:func:`_band_blocks`).
 _BAND_BLOCK = 8
@@ -101,60 +104,22 @@ def _upper_bounds(q: np.ndarray, d: np.ndarray, todo: np.ndarray, resolution: in
     return bound.ravel()[todo]
 
 
-def _clip_clusters(soup: _Soup, tol: float, pts: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """(P,) distance from each point to the soup's boundary, if it is at most ``radius`` (P,)
-    (otherwise some larger value): the faces in the box of radius ``radius`` around each point
-    are clipped (:func:`_clip` with a box), a cluster of nearby points at a time."""
-    box_lo, box_hi = pts - radius[:, None], pts + radius[:, None]
-    # Clusters (for speed only: each point's box lies inside its cluster's): points in
-    # touching cells of a grid about as coarse as the largest radius.
-    span = float(np.ptp(pts, axis=0).max())
-    cell = np.floor((pts - pts.min(axis=0)) / max(float(radius.max()), span / 64, 1e-300)).astype(np.int64)
-    occupied = np.zeros(tuple(cell.max(axis=0) + 1), dtype=bool)
-    occupied[tuple(cell.T)] = True
-    labels, n_cluster = ndimage.label(occupied, structure=np.ones((3, 3, 3)))
-    cluster = labels[tuple(cell.T)] - 1
-    out = np.empty(len(pts))
-    for c in range(n_cluster):
-        sel = cluster == c
-        pieces = _clip(soup, tol, box=(box_lo[sel].min(axis=0), box_hi[sel].max(axis=0)))
-        out[sel] = _distance_to(pts[sel], pieces)
-    return out
-
-
 def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None, known=None,
                     cap: float | None = None) -> np.ndarray:
     """``d`` with ``d[todo]`` replaced by the distance to the soup clipped to its boundary.
 
     A ``todo`` point's nearest boundary point lies within its bound (:func:`_upper_bounds`,
     from the ``known`` points). With ``cap`` (a band) the bound is at most ``cap``: beyond it
-    the value is clamped anyway, so ``d[todo]`` becomes ``min(boundary distance, cap)``.
-    Few points: those whose bound boxes overlap form a cluster, and only the faces inside the
-    cluster's box are clipped (cut to it). Many points: the faces that some point's bound
-    reaches are clipped whole, or all faces when the bounds are unknown.
+    the value is clamped anyway, so ``d[todo]`` becomes ``min(boundary distance, cap)``. Only
+    the faces that some point's bound reaches are clipped (:func:`_near_points`), or all faces
+    when the bounds are unknown.
     """
     pts = q[todo]
     bound = _upper_bounds(q, d, todo, resolution, known)
     if cap is not None:
         bound = np.minimum(bound, cap)
     d = d.copy()
-    if np.isfinite(bound).all() and len(pts) <= 2000:
-        # First within a radius just above the distance to all faces (hidden faces usually sit
-        # right behind the boundary), then, for points whose answer exceeds it, the full bound.
-        first = np.minimum(bound, d[todo] * 1.01 + tol)
-        out = _clip_clusters(soup, tol, pts, first)
-        again = out > first
-        if again.any():
-            out[again] = _clip_clusters(soup, tol, pts[again], bound[again])
-        d[todo] = np.minimum(out, bound)
-        return d
-    mask = None
-    if np.isfinite(bound).all():  # faces whose centre is within the largest bound plus their size
-        cen = soup.tri.mean(axis=1)
-        rad = np.linalg.norm(soup.tri - cen[:, None], axis=2).max(axis=1)
-        reach = float(bound.max())
-        gap = cKDTree(pts).query(cen, distance_upper_bound=(reach + float(rad.max())) * (1 + 1e-6) + 1e-12)[0]
-        mask = gap <= reach + rad
+    mask = _near_points(soup.tri, pts, bound) if np.isfinite(bound).all() else None
     pieces = _clip(soup, tol, mask)
     if len(pieces) == 0 and mask is None:
         raise MeshError("the soup bounds no solid: its winding number never exceeds 1/2 (inside out?)")

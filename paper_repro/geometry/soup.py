@@ -14,7 +14,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .triangles import _segment_meets_box, _unit_normals
+from .triangles import _unit_normals
 
 __all__: list[str] = []  # private helpers of the geometry package
 
@@ -173,20 +173,16 @@ def _topology(f: np.ndarray, edges=None) -> tuple[bool, bool]:
     return closed, manifold
 
 
-def _patches(soup: "_Soup", nodes: np.ndarray, box=None) -> np.ndarray:
+def _patches(soup: "_Soup", nodes: np.ndarray) -> np.ndarray:
     """(len(nodes),) labels of the faces ``nodes``, joined across edges that have exactly two
-    faces of the whole soup, used once in each direction, both among ``nodes``; with
-    ``box = (lo, hi)``, only across edges that pass through that box."""
-    face, forward, start, count, ends = soup.edges
+    faces of the whole soup, used once in each direction, both among ``nodes``."""
+    face, forward, start, count, _ = soup.edges
     two = np.flatnonzero(count == 2)
     two = two[forward[start[two]] != forward[start[two] + 1]]
     a, b = face[start[two]], face[start[two] + 1]
     member = np.zeros(len(soup.f), dtype=bool)
     member[nodes] = True
     use = member[a] & member[b]
-    if box is not None:
-        at = np.flatnonzero(use)
-        use[at] = _segment_meets_box(soup.v[ends[two[at], 0]], soup.v[ends[two[at], 1]], box[0], box[1])
     graph = coo_matrix((np.ones(int(use.sum())), (a[use], b[use])), shape=(len(soup.f), len(soup.f)))
     return connected_components(graph, directed=False)[1][nodes]
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import igl
 import numpy as np
+from scipy.spatial import cKDTree
 
 __all__: list[str] = []  # private helpers of the geometry package
 
@@ -27,16 +28,25 @@ def _overlapping(lo: np.ndarray, hi: np.ndarray, box_lo, box_hi) -> np.ndarray:
     return np.all((lo <= box_hi) & (hi >= box_lo), axis=1)
 
 
-def _segment_meets_box(p0: np.ndarray, p1: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(K,) bool: does the segment ``p0 -> p1`` (K, 3) meet the box ``[lo, hi]`` (slab test)."""
-    d = p1 - p0
-    flat = np.abs(d) < 1e-300
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1, t2 = (lo - p0) / d, (hi - p0) / d
-    t_in = np.where(flat, -np.inf, np.minimum(t1, t2)).max(axis=1)
-    t_out = np.where(flat, np.inf, np.maximum(t1, t2)).min(axis=1)
-    inside_flat = np.all(~flat | ((p0 >= lo) & (p0 <= hi)), axis=1)
-    return inside_flat & (np.maximum(t_in, 0.0) <= np.minimum(t_out, 1.0))
+def _near_points(tri: np.ndarray, pts: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """(K,) bool: the triangles (K, 3, 3) that may come within ``bound`` (P,) of some point
+    ``pts`` (P, 3): a superset.
+
+    A triangle of centre ``c`` and circumradius ``rad`` is kept when ``|c - p| <= bound + rad``
+    for some point ``p`` of a group of points of similar bounds (within a factor 2, the
+    smallest ones together), the group's largest bound standing for all of its points.
+    """
+    cen = tri.mean(axis=1)
+    rad = np.linalg.norm(tri - cen[:, None], axis=2).max(axis=1)
+    top = float(bound.max()) if len(bound) else 0.0
+    level = np.minimum(np.floor(np.log2(np.maximum(top, 1e-300) / np.maximum(bound, max(top * 2.0**-6, 1e-300)))), 6)
+    keep = np.zeros(len(cen), dtype=bool)
+    for lv in np.unique(level):
+        group = level == lv
+        reach = float(bound[group].max())
+        limit = (reach + float(rad.max(initial=0.0))) * (1 + 1e-6) + 1e-12
+        keep |= cKDTree(pts[group]).query(cen, distance_upper_bound=limit)[0] <= reach + rad
+    return keep
 
 
 def _plane_section(tri: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
