@@ -20,6 +20,7 @@ from skimage.measure import marching_cubes
 from paper_repro import geometry as geo
 from paper_repro.data import make_shape
 from paper_repro.geometry.soup import _Soup
+from paper_repro.geometry.triangles import _near_points
 from paper_repro.grid import cell_centres, grid_origin, grid_points, voxel_size
 from paper_repro.paths import MESHES_DIR
 
@@ -378,6 +379,22 @@ def test_hidden_face_distances_equal_the_whole_clip(testdata, case):
     bv, bf = geo.clip_to_boundary(v, f, voxel_size(r) / 16)
     whole = np.sqrt(igl.point_mesh_squared_distance(p[changed], bv, bf)[0])
     assert np.abs(np.abs(ours[changed]) - whole).max() < 1e-6
+
+
+def test_near_points_keeps_every_triangle_within_a_bound():
+    """The faces clipped for the uncertified points: every triangle that comes within a point's
+    bound (exact point-triangle distance) is kept, over bounds that span 3 groups and more."""
+    rng = np.random.default_rng(4)
+    centre = rng.uniform(-0.5, 0.5, (400, 1, 3))
+    tri = centre + rng.normal(0, 0.03, (400, 3, 3)) * rng.uniform(0.1, 3, (400, 1, 1))
+    pts = rng.uniform(-0.5, 0.5, (40, 3))
+    bound = 0.2 * 2.0 ** -rng.uniform(0, 9, 40)
+    keep = _near_points(tri, pts, bound)
+    face = np.array([[0, 1, 2]])
+    dist = np.array([np.sqrt(igl.point_mesh_squared_distance(pts, t, face)[0]) for t in tri])  # (400, 40)
+    within = (dist <= bound).any(axis=1)
+    assert within.sum() > 10 and np.all(keep[within])
+    assert keep.mean() < 0.9  # a selection, not everything
 
 
 # --------------------------------------------------------------------------------------------
