@@ -19,6 +19,9 @@ from .winding import _FAST_MIN_DISTANCE, _winding_exact, _winding_fast
 
 __all__ = ["clip_to_boundary"]
 
+#: (piece, segment) pairs :func:`_propagated_jumps` handles at once (~50 MB per temporary).
+_PAIR_CHUNK = 1 << 21
+
 
 def _intersection_segments(v: np.ndarray, f: np.ndarray, pairs: np.ndarray, eps: float):
     """Curves along which the faces of each pair cross, touch or overlap.
@@ -185,21 +188,30 @@ def _propagated_jumps(soup, pieces, owner, ref_of, seg_owner, seg_other, seg, fr
     so = seg_owner[order]
     first = np.searchsorted(so, owner, side="left")
     count = np.searchsorted(so, owner, side="right") - first
-    k = np.repeat(np.arange(n_piece), count)
-    sid = order[np.repeat(first, count) + (np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count))]
-    sp = (p[k] * m[sid]).sum(axis=1) - am[sid]
-    up = (p[k] * u[sid]).sum(axis=1) - au[sid]
-    srk, lk = sr[sid], length[sid]
+    ends = np.cumsum(count)
     tiny, margin = 1e-12 * soup.size, 1e-9 * soup.size
-    crosses_line = (srk * sp < 0) & (lk > tiny)
-    tau = ur[sid] + (srk / np.where(crosses_line, srk - sp, 1.0)) * (up - ur[sid])  # where r-p meets the line
-    hit = crosses_line & (tau > margin) & (tau < lk - margin)
-    graze = crosses_line & ~hit & (tau > -margin) & (tau < lk + margin)
-    graze |= (lk > tiny) & ((np.abs(srk) <= tiny) | (np.abs(sp) <= tiny))
-    step = turn[sid] * np.where(sp > 0, 1.0, -1.0)
-    jump_front = np.bincount(k, weights=step * (hit & front[sid]), minlength=n_piece)
-    jump_back = np.bincount(k, weights=step * (hit & back[sid]), minlength=n_piece)
-    return jump_front, jump_back, np.bincount(k, weights=graze, minlength=n_piece) > 0
+    jump_front, jump_back, grazed = np.zeros(n_piece), np.zeros(n_piece), np.zeros(n_piece)
+    lo = 0
+    while lo < n_piece:  # pieces in chunks of about _PAIR_CHUNK pairs: bounded memory
+        hi = max(lo + 1, int(np.searchsorted(ends, (ends[lo - 1] if lo else 0) + _PAIR_CHUNK, side="right")))
+        n = count[lo:hi]
+        k = np.repeat(np.arange(hi - lo), n)  # piece, from lo
+        sid = order[np.repeat(first[lo:hi], n) + (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n))]
+        pk = p[lo:hi][k]
+        sp = (pk * m[sid]).sum(axis=1) - am[sid]
+        up = (pk * u[sid]).sum(axis=1) - au[sid]
+        srk, lk = sr[sid], length[sid]
+        crosses_line = (srk * sp < 0) & (lk > tiny)
+        tau = ur[sid] + (srk / np.where(crosses_line, srk - sp, 1.0)) * (up - ur[sid])  # where r-p meets the line
+        hit = crosses_line & (tau > margin) & (tau < lk - margin)
+        graze = crosses_line & ~hit & (tau > -margin) & (tau < lk + margin)
+        graze |= (lk > tiny) & ((np.abs(srk) <= tiny) | (np.abs(sp) <= tiny))
+        step = turn[sid] * np.where(sp > 0, 1.0, -1.0)
+        jump_front[lo:hi] = np.bincount(k, weights=step * (hit & front[sid]), minlength=hi - lo)
+        jump_back[lo:hi] = np.bincount(k, weights=step * (hit & back[sid]), minlength=hi - lo)
+        grazed[lo:hi] = np.bincount(k, weights=graze, minlength=hi - lo)
+        lo = hi
+    return jump_front, jump_back, grazed > 0
 
 
 def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None) -> np.ndarray:
