@@ -198,8 +198,8 @@ def _propagated_jumps(soup, pieces, owner, ref_of, seg_owner, seg_other, seg, fr
         k = np.repeat(np.arange(hi - lo), n)  # piece, from lo
         sid = order[np.repeat(first[lo:hi], n) + (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n))]
         pk = p[lo:hi][k]
-        sp = (pk * m[sid]).sum(axis=1) - am[sid]
-        up = (pk * u[sid]).sum(axis=1) - au[sid]
+        sp = np.einsum("kj,kj->k", pk, m[sid]) - am[sid]
+        up = np.einsum("kj,kj->k", pk, u[sid]) - au[sid]
         srk, lk = sr[sid], length[sid]
         crosses_line = (srk * sp < 0) & (lk > tiny)
         tau = ur[sid] + (srk / np.where(crosses_line, srk - sp, 1.0)) * (up - ur[sid])  # where r-p meets the line
@@ -246,17 +246,21 @@ def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None) -> np.ndarray
     n_seg = np.diff(np.r_[first, len(seg_owner)])  # segments of each face in cut_faces (sorted)
     finished = [], []  # pieces whose face has no segment left, and their faces
     seg_lo, seg_hi = seg.min(axis=1) - 2 * eps, seg.max(axis=1) + 2 * eps
+    pos = np.searchsorted(cut_faces, owner)  # each piece's face, as an index into cut_faces
+    box = np.concatenate([pieces.min(axis=1), pieces.max(axis=1)], axis=1)  # (K, 6) piece boxes
     for j in range(int(rank.max()) + 1 if len(rank) else 0):
-        pos = np.minimum(np.searchsorted(cut_faces, owner), max(len(cut_faces) - 1, 0))
-        live = (cut_faces[pos] == owner) & (n_seg[pos] > j) if len(cut_faces) else np.zeros(len(owner), bool)
+        live = n_seg[pos] > j
         finished[0].append(pieces[~live])
         finished[1].append(owner[~live])
-        pieces, owner, s_idx = pieces[live], owner[live], first[pos[live]] + j
+        pieces, owner, pos, box = pieces[live], owner[live], pos[live], box[live]
+        s_idx = first[pos] + j
         # Only pieces whose box meets the segment's can be cut by it (the rest stay whole).
-        sel = np.all((pieces.min(axis=1) <= seg_hi[s_idx]) & (pieces.max(axis=1) >= seg_lo[s_idx]), axis=1)
+        sel = np.all((box[:, :3] <= seg_hi[s_idx]) & (box[:, 3:] >= seg_lo[s_idx]), axis=1)
         kids, parent = _split_by_segments(pieces[sel], seg[s_idx[sel]], normals[owner[sel]], eps)
         pieces = np.concatenate([pieces[~sel], kids])
         owner = np.concatenate([owner[~sel], owner[sel][parent]])
+        pos = np.concatenate([pos[~sel], pos[sel][parent]])
+        box = np.concatenate([box[~sel], np.concatenate([kids.min(axis=1), kids.max(axis=1)], axis=1)])
     pieces = np.concatenate([*finished[0], pieces])
     owner = np.concatenate([*finished[1], owner])
     solid = _inradius(pieces) > 1e-9 * soup.size  # dropping slivers moves distances by < 2e-9
