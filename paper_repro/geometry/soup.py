@@ -130,8 +130,8 @@ def _edge_table(f: np.ndarray):
     """Directed edges of all faces grouped by undirected edge.
 
     Returns ``face`` (3F,) and ``forward`` (3F,) bool (low -> high vertex index), sorted so that
-    equal undirected edges are adjacent, with the ``start`` (E,), ``count`` (E,) and end
-    vertices ``ends`` (E, 2) of each group.
+    equal undirected edges are adjacent, with the ``start`` (E,) and ``count`` (E,) of each
+    group.
     """
     directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     lo, hi = directed.min(axis=1), directed.max(axis=1)
@@ -142,8 +142,7 @@ def _edge_table(f: np.ndarray):
     count = np.diff(np.r_[start, len(key)])
     face = np.tile(np.arange(len(f)), 3)[order]
     forward = (directed[:, 0] < directed[:, 1])[order]
-    ends = np.column_stack([lo[order][start], hi[order][start]])
-    return face, forward, start, count, ends
+    return face, forward, start, count
 
 
 def _topology(f: np.ndarray, edges=None) -> tuple[bool, bool]:
@@ -155,7 +154,7 @@ def _topology(f: np.ndarray, edges=None) -> tuple[bool, bool]:
     link, the edges opposite it, is one cycle): the pseudonormal at any surface point then
     tells the two sides apart.
     """
-    _, forward, start, count, _ = _edge_table(f) if edges is None else edges
+    _, forward, start, count = _edge_table(f) if edges is None else edges
     balance = np.add.reduceat(np.where(forward, 1, -1), start)
     closed = bool(np.all(balance == 0))
     manifold = closed and bool(np.all(count == 2))
@@ -176,7 +175,7 @@ def _topology(f: np.ndarray, edges=None) -> tuple[bool, bool]:
 def _patches(soup: "_Soup", nodes: np.ndarray) -> np.ndarray:
     """(len(nodes),) labels of the faces ``nodes``, joined across edges that have exactly two
     faces of the whole soup, used once in each direction, both among ``nodes``."""
-    face, forward, start, count, _ = soup.edges
+    face, forward, start, count = soup.edges
     two = np.flatnonzero(count == 2)
     two = two[forward[start[two]] != forward[start[two] + 1]]
     a, b = face[start[two]], face[start[two] + 1]

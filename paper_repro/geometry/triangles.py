@@ -32,14 +32,15 @@ def _near_points(tri: np.ndarray, pts: np.ndarray, bound: np.ndarray) -> np.ndar
     """(K,) bool: the triangles (K, 3, 3) that may come within ``bound`` (P,) of some point
     ``pts`` (P, 3): a superset.
 
-    A triangle of centre ``c`` and circumradius ``rad`` is kept when ``|c - p| <= bound + rad``
-    for some point ``p`` of a group of points of similar bounds (within a factor 2, the
-    smallest ones together), the group's largest bound standing for all of its points.
+    A triangle whose vertices lie within ``rad`` of its centroid ``c`` is kept when
+    ``|c - p| <= bound + rad`` for some point ``p`` of a group of points of similar bounds
+    (within a factor 2 of each other; those below 1/64 of the largest together), the group's
+    largest bound standing for all of its points: one k-d tree query per group.
     """
     cen = tri.mean(axis=1)
     rad = np.linalg.norm(tri - cen[:, None], axis=2).max(axis=1)
-    top = float(bound.max()) if len(bound) else 0.0
-    level = np.minimum(np.floor(np.log2(np.maximum(top, 1e-300) / np.maximum(bound, max(top * 2.0**-6, 1e-300)))), 6)
+    floor = max(float(bound.max(initial=0.0)) * 2.0**-6, 1e-300)
+    level = np.floor(np.log2(max(float(bound.max(initial=0.0)), floor) / np.maximum(bound, floor)))  # 0 .. 6
     keep = np.zeros(len(cen), dtype=bool)
     for lv in np.unique(level):
         group = level == lv
