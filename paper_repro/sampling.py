@@ -14,10 +14,11 @@ Mirror symmetry
     symmetric fields, which changes each half least but, on samples that are not quite
     symmetric, halves the power of their incoherent high frequencies and thins a part where it
     meets a shifted mirror image (measured in the README's "Status": worst spectral band 0.51
-    against 0.29 with ``"copy"`` for chairs, 0.47 against 0.24 for tables). The mirror is ``x -> -x``, array axis
-    :data:`paper_repro.grid.SYMMETRY_AXIS`, exact on the cell-centred grid. Both modes are
-    linear, and they are applied to every stage after the networks ran (the networks see the
-    paper's unsymmetrised data flow), so ``final == low + detail`` still holds exactly.
+    against 0.29 with ``"copy"`` for chairs, 0.47 against 0.24 for tables). The mirror is
+    ``x -> -x``, array axis :data:`paper_repro.grid.SYMMETRY_AXIS`, exact on the cell-centred
+    grid. Both modes are linear, and they are applied to every stage after the networks ran
+    (the networks see the paper's unsymmetrised data flow), so ``final == low + detail`` still
+    holds exactly.
 
 Example
 -------
