@@ -113,6 +113,9 @@ class DataConfig:
         the scaled fields the generators see are the same for every ``truncation <= b``.
     split : train / val / test fractions, assigned deterministically per shape.
     seed : seed of the procedural shapes and of the split.
+    min_part_voxels : procedural source: thin parts (legs, slats, posts) are at least this
+        many voxels of the ``resolution^3`` grid thick (:mod:`paper_repro.data.procedural`);
+        another value is another dataset (folder ``r<R>-parts<v>``).
     """
 
     source: str = "procedural"
@@ -123,6 +126,7 @@ class DataConfig:
     sdf_band: float | None = None
     split: tuple[float, float, float] = (0.8, 0.1, 0.1)
     seed: int = 0
+    min_part_voxels: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -189,6 +193,10 @@ class TrainConfig:
     discriminator input, real and generated, decaying linearly to 0 at ``steps`` (Sonderby et
     al. 2017; a run resumed with more steps continues on the longer schedule); ``label_smoothing`` is one-sided, the discriminator's target for real samples
     being ``1 - label_smoothing`` (Salimans et al. 2016).
+
+    ``ema_decay`` (0: off, the paper's setting): sample and export an exponential moving
+    average of the generator's weights with this decay per step
+    (:class:`~paper_repro.training.gan.EMA`); training itself is unchanged.
     """
 
     batch_size: int = 32
@@ -201,6 +209,7 @@ class TrainConfig:
     l1_lambda: float = 100.0
     instance_noise: float = 0.0
     label_smoothing: float = 0.0
+    ema_decay: float = 0.0
     checkpoint_every: int = 500
     log_every: int = 10
     seed: int = 0
@@ -295,10 +304,10 @@ def _numeric_bounds(p: "Profile"):
         ("train.beta1", t.beta1, 0.0, 1.0, False), ("train.beta2", t.beta2, 0.0, 1.0, False),
         ("train.d_skip_accuracy", t.d_skip_accuracy, 0.0, 1.0, True), ("train.l1_lambda", t.l1_lambda, 0.0, inf, False),
         ("train.instance_noise", t.instance_noise, 0.0, inf, False),
-        ("train.label_smoothing", t.label_smoothing, 0.0, 0.5, True),
+        ("train.label_smoothing", t.label_smoothing, 0.0, 0.5, True), ("train.ema_decay", t.ema_decay, 0.0, 1.0, False),
         ("train.checkpoint_every", t.checkpoint_every, 1, inf, False), ("train.log_every", t.log_every, 1, inf, False),
         ("train.num_threads", t.num_threads, 0, inf, False), ("train.seed", t.seed, 0, inf, False),
-        ("data.seed", d.seed, 0, inf, False),
+        ("data.seed", d.seed, 0, inf, False), ("data.min_part_voxels", d.min_part_voxels, 0.5, 16, True),
         ("hfg.base_channels", h.base_channels, 1, inf, False), ("hfg.max_channels", h.max_channels, h.base_channels, inf, False),
         ("hfg.depth", h.depth, 1, inf, False), ("hfg.kernel_size", h.kernel_size, 1, inf, False),
         ("hfg.dropout", h.dropout, 0.0, 1.0, False), ("hfg.disc_channels", h.disc_channels, 1, inf, False),
@@ -319,7 +328,7 @@ def _numeric_bounds(p: "Profile"):
 
 
 #: Named profiles shipped in ``configs/``.
-PROFILES = ("smoke", "cpu", "paper")
+PROFILES = ("smoke", "cpu", "cpu64", "paper")
 
 
 def _coerce(value: Any, tp: Any, key: str) -> Any:

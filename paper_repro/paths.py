@@ -54,6 +54,7 @@ __all__ = [
     "WEIGHTS_NAME",
     "LOG_NAME",
     "QUALITY_NAME",
+    "QUALITY_EMA_NAME",
     "CONFIG_NAME",
     "COMMAND_NAME",
     "TENSORBOARD_DIRNAME",
@@ -105,6 +106,7 @@ CHECKPOINT_NAME = "checkpoint.pt"  # full resumable state of a run
 WEIGHTS_NAME = "generator.pt"  # generator weights + metadata only (what is shipped)
 LOG_NAME = "log.csv"
 QUALITY_NAME = "quality.csv"  # sample quality of a run at its checkpoints (evaluation.monitor)
+QUALITY_EMA_NAME = "quality_ema.csv"  # the same, of the run's weight average (train.ema_decay)
 CONFIG_NAME = "config.yaml"  # resolved profile of a run
 COMMAND_NAME = "command.txt"  # the command line that trained a shipped model
 TENSORBOARD_DIRNAME = "tensorboard"  # TensorBoard events of a run
@@ -164,11 +166,15 @@ def samples_dir(profile: str, category: str, model: str) -> Path:
     return build_dir() / "samples" / profile / category / model
 
 
-def dataset_dir(source: str, resolution: int, root: Path | None = None, band: float | None = None) -> Path:
+def dataset_dir(source: str, resolution: int, root: Path | None = None, band: float | None = None,
+                part_voxels: float | None = None) -> Path:
     """Folder of one built dataset, e.g. ``data/procedural/r64``, or ``r64-band0.125`` for a
-    field stored exact within a band (:attr:`~paper_repro.config.DataConfig.sdf_band`);
-    one sub-folder per class."""
+    field stored exact within a band (:attr:`~paper_repro.config.DataConfig.sdf_band`),
+    ``r64-parts4`` for procedural thin parts of 4 voxels (``part_voxels``; None: the
+    default floor, :attr:`~paper_repro.config.DataConfig.min_part_voxels`); one sub-folder
+    per class."""
     name = f"r{int(resolution)}" + ("" if band is None else f"-band{float(band):g}")
+    name += "" if part_voxels is None else f"-parts{float(part_voxels):g}"
     return (Path(root) if root is not None else data_dir()) / source / name
 
 

@@ -405,3 +405,25 @@ def test_data_command_band_flags(tmp_path, monkeypatch):
     assert main(base + ["--profile", "paper", "--exact"]) == 0  # paper's band 0.125, overridden
     assert "sdf_band" not in load_manifest(tmp_path / "data" / "procedural" / f"r{R}", "chair")["build"]
     assert main(base + ["--band", "-1", "--out", str(tmp_path / "bad")]) == 2
+
+
+def test_a_thicker_part_floor_is_its_own_dataset_with_thicker_parts(tmp_path):
+    """``min_part_voxels``: another floor is another key, manifest and folder; the default
+    floor keeps the key it had before the floor was a setting; thin parts grow, nothing else."""
+    base = load_profile("smoke", data={"count": 3})
+    thick = load_profile("smoke", data={"count": 3, "min_part_voxels": 4.0})
+    d2 = ensure_dataset(base, ["chair"], root=tmp_path, workers=1, progress=False)
+    d4 = ensure_dataset(thick, ["chair"], root=tmp_path, workers=1, progress=False)
+    assert d2 == tmp_path / "procedural" / f"r{R}" and d4 == tmp_path / "procedural" / f"r{R}-parts4"
+    key = lambda out: json.loads((out / "chair" / "shapes" / "00000.json").read_text())["key"]  # noqa: E731
+    assert "min_part_voxels" not in key(d2) and key(d4)["min_part_voxels"] == 4.0
+    m2, m4 = load_manifest(d2, "chair"), load_manifest(d4, "chair")
+    assert "min_part_voxels" not in m2["build"] and m4["build"]["min_part_voxels"] == 4.0
+    assert m2["manifest_hash"] != m4["manifest_hash"]
+    # Thicker parts hold more inside volume: every chair's field is positive at more cells.
+    f2, f4 = load_split(d2, "chair", "all"), load_split(d4, "chair", "all")
+    assert ((f4 > 0).sum(axis=(1, 2, 3)) > (f2 > 0).sum(axis=(1, 2, 3))).all()
+    with pytest.raises(ValueError, match="holds another dataset: min_part_voxels 4.0 \\(asked: None\\)"):
+        build(d4, categories=["chair"], count=3)
+    with pytest.raises(ValueError, match="part-voxels must be in"):
+        build(tmp_path / "bad", categories=["chair"], count=3, part_voxels=0.0)

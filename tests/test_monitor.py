@@ -4,6 +4,7 @@ and that it keeps one row per checkpoint across a resume."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from torch import nn
 
@@ -96,3 +97,22 @@ def test_set_metrics_against_a_reference_show_a_collapse(tmp_path):
     assert collapsed["one_nna_cd"] >= 0.5
     bare = QualityMonitor("lfg", SMOKE, tmp_path, samples=2).measure(Constant(sphere_sdf(R, 0.3)))
     assert all(np.isnan(bare[k]) for k in ("mmd_cd", "cov_cd", "one_nna_cd"))
+
+
+def test_a_run_with_a_weight_average_measures_both_on_the_same_latents(tmp_path):
+    import dataclasses
+
+    from paper_repro.paths import QUALITY_EMA_NAME
+    from paper_repro.training import load_generator
+
+    ema = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, ema_decay=0.9))
+    monitor = QualityMonitor("lfg", ema, tmp_path / "run", samples=3)
+    train_on_arrays("lfg", ema, random_spheres(10, R), tmp_path / "run", category="chair", manifest_hash="t",
+                    progress=False, on_checkpoint=monitor)
+    raw, avg = read_quality(tmp_path / "run" / QUALITY_NAME), read_quality(tmp_path / "run" / QUALITY_EMA_NAME)
+    assert [r["step"] for r in raw] == [r["step"] for r in avg] == list(range(2, ema.train.steps + 1, 2))
+    # The last averaged row is the final average's measure, on the monitor's fixed latents.
+    G, _, _ = load_generator(tmp_path / "run", "lfg")
+    again = monitor.measure(G)
+    assert again["largest_piece_median"] == pytest.approx(avg[-1]["largest_piece_median"], rel=1e-5)  # csv: 6 digits
+    assert again["whole"] == avg[-1]["whole"]

@@ -457,3 +457,64 @@ def test_cli_spells_the_kinds_of_the_library():
     from paper_repro.cli import train as train_cli
 
     assert train_cli.KINDS == tuple(KINDS)
+
+
+def test_weight_average_follows_g_never_feeds_back_and_resumes(tmp_path, fields, monkeypatch):
+    """``train.ema_decay``: the same G with or without the average; the average is the
+    warm-up EMA of G's states, is exported and loaded for sampling, and resumes exactly."""
+    from paper_repro.training import EMA, load_generator
+
+    ema = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, ema_decay=0.9))
+    plain = load_checkpoint(run("lfg", tmp_path / "plain", fields, steps=3).checkpoint)
+    averaged = run("lfg", tmp_path / "ema", fields, steps=3, profile=ema)
+    with_avg = load_checkpoint(averaged.checkpoint)
+    assert_same_state(plain, with_avg)  # training is untouched
+    assert "generator_ema" not in plain and with_avg["generator_ema"]["updates"] == 3
+
+    # The average by hand: d_t = min(0.9, (1 + t) / (10 + t)) over G's states after each step.
+    states = []
+    original = Trainer.train_step
+
+    def record(self):
+        stats = original(self)
+        states.append({k: v.detach().clone() for k, v in self.G.state_dict().items()})
+        return stats
+
+    monkeypatch.setattr(Trainer, "train_step", record)
+    run("lfg", tmp_path / "again", fields, steps=3, profile=ema)
+    monkeypatch.setattr(Trainer, "train_step", original)
+    torch.manual_seed(training.run_seed(ema.train.seed, "chair", "lfg"))
+    G0, _ = build_models("lfg", ema)  # the averaged copy starts from G's initial state
+    expect = {k: v.clone() for k, v in G0.state_dict().items()}
+    for t, s in enumerate(states):
+        d = min(0.9, (1 + t) / (10 + t))
+        expect = {k: (d * expect[k] + (1 - d) * s[k]) if s[k].is_floating_point() else s[k] for k in s}
+    for k, v in with_avg["generator_ema"]["weights"].items():
+        torch.testing.assert_close(v, expect[k], rtol=1e-5, atol=1e-6, msg=k)
+    assert not torch.equal(with_avg["generator_ema"]["weights"]["project.weight"],
+                           with_avg["generator"]["project.weight"])
+
+    # Sampling and the exported weights use the average; the raw generator stays reachable.
+    G, _, meta = load_generator(averaged.out_dir, "lfg")
+    assert meta["averaged"] and torch.equal(G.state_dict()["project.weight"],
+                                            with_avg["generator_ema"]["weights"]["project.weight"])
+    raw, _, meta = load_generator(averaged.checkpoint, "lfg", averaged=False)
+    assert not meta["averaged"] and torch.equal(raw.state_dict()["project.weight"],
+                                                with_avg["generator"]["project.weight"])
+    _, _, meta = load_generator(averaged.weights, "lfg")
+    assert meta["averaged"]
+    with pytest.raises(training.CheckpointError, match="holds only the averaged"):
+        load_generator(averaged.weights, "lfg", averaged=False)
+    with pytest.raises(training.CheckpointError, match="no weight average"):
+        load_generator(tmp_path / "plain", "lfg", averaged=True)
+    with pytest.raises(ValueError, match="ema decay must be in"):
+        EMA(G, 1.0)
+
+    # Resumed halfway, the average ends bit-identical; a profile that changes it is refused.
+    out = tmp_path / "resumed"
+    run("lfg", out, fields, steps=2, profile=ema)
+    resumed = load_checkpoint(run("lfg", out, fields, steps=3, profile=ema, resume=True).checkpoint)
+    assert_same_state(with_avg, resumed, keys=("generator", "generator_ema", "step"))
+    other = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, ema_decay=0.5))
+    with pytest.raises(training.CheckpointError, match="train.ema_decay"):
+        run("lfg", out, fields, steps=4, profile=other, resume=True)

@@ -51,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                            "clamped beyond: several times faster; must be >= the truncation you train with "
                            "(default: the profile's data.sdf_band, exact everywhere for smoke and cpu)")
     band.add_argument("--exact", action="store_true", help="exact everywhere, whatever the profile's sdf_band")
+    parser.add_argument("--part-voxels", type=float, default=None,
+                        help="procedural: thinnest part in voxels of the grid (default: the profile's "
+                             "data.min_part_voxels)")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace a class folder that holds a dataset of other parameters")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -63,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import paths
     from ..config import CATEGORIES, load_profile
     from ..data.build import DatasetError, build_dataset
+    from ..data.procedural import MIN_PART_VOXELS
 
     profile_name = args.profile or DEFAULT_PROFILE
     data = load_profile(profile_name).data
@@ -79,7 +83,9 @@ def run(args: argparse.Namespace) -> int:
     resolution = data.resolution if args.resolution is None else args.resolution
     band = None if args.exact else data.sdf_band if args.band is None else args.band
     count = args.count if args.count is not None else (data.count if source == "procedural" else None)
-    out = args.out or paths.dataset_dir(source, resolution, band=band)
+    parts = data.min_part_voxels if args.part_voxels is None else args.part_voxels
+    out = args.out or paths.dataset_dir(source, resolution, band=band,
+                                        part_voxels=None if source != "procedural" or parts == MIN_PART_VOXELS else parts)
     root = args.meshes if source == "meshes" else (args.shapenet_root or paths.shapenet_root())
     if args.profile is None and args.resolution is None:
         print(f"paper-repro data: building the {profile_name} profile's dataset ({source}, {resolution}^3"
@@ -90,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         seed=data.seed if args.seed is None else args.seed,
         padding=data.padding if args.padding is None else args.padding,
         root=root, split=data.split, band=band, overwrite=args.overwrite,
-        progress=not args.no_progress,
+        progress=not args.no_progress, part_voxels=parts,
     )
     for c in report.classes.values():
         state = "merged" if c.merged else f"{c.pending} shapes pending (other shards or a rerun)"

@@ -155,7 +155,8 @@ class BuildReport:
 
 def _load_input(task: ShapeTask) -> tuple[np.ndarray, np.ndarray, dict]:
     if task.source == "procedural":
-        shape = procedural.make_shape(task.category, task.index, task.seed, resolution=task.resolution)
+        shape = procedural.make_shape(task.category, task.index, task.seed, resolution=task.resolution,
+                                      part_voxels=task.part_voxels)
         vertices, faces = shape.vertices, shape.faces
         info = {"variant": shape.variant, "params": shape.params}
     else:
@@ -373,6 +374,7 @@ def build_dataset(
     band: float | None = None,
     overwrite: bool = False,
     progress: bool = True,
+    part_voxels: float = procedural.MIN_PART_VOXELS,
 ) -> BuildReport:
     """Build (or resume, or complete) the SDF dataset of ``categories`` under ``out_dir``.
 
@@ -398,6 +400,8 @@ def build_dataset(
     overwrite : replace a class folder that holds a dataset of other parameters (otherwise
         that is an error).
     progress : show a tqdm bar (skipped shapes are always reported on stderr).
+    part_voxels : procedural only: thinnest part in voxels of ``resolution``
+        (:attr:`~paper_repro.config.DataConfig.min_part_voxels`). Part of the key.
 
     Returns
     -------
@@ -416,12 +420,15 @@ def build_dataset(
     check_build_arguments(source, categories, resolution, count, float(padding), split, workers)
     if band is not None and not (np.isfinite(band) and band > 0):
         raise DatasetError(f"--band must be a positive distance in unit-cube units, got {band}")
+    if not (np.isfinite(part_voxels) and 0 < part_voxels <= 16):
+        raise DatasetError(f"--part-voxels must be in (0, 16], got {part_voxels}")
     shard_i, shard_n = parse_shard(shard)
     out_dir = check_writable(Path(out_dir), what="dataset folder")
     if source != "procedural" and root is None:
         raise DatasetError(f"--source {source} needs " + ("--shapenet-root (or $PAPER_REPRO_SHAPENET)"
                                                           if source == "shapenet" else "--meshes DIR"))
-    plans = [plan_class(source, c, resolution, count, out_dir, seed, padding, split, root, band) for c in categories]
+    plans = [plan_class(source, c, resolution, count, out_dir, seed, padding, split, root, band, part_voxels)
+             for c in categories]
     with contextlib.ExitStack() as locks:
         for plan in plans:
             # One writer per shard of a class folder: shards build disjoint shapes, so they may
@@ -537,18 +544,19 @@ def ensure_dataset(profile: Profile | str, categories: Sequence[str] | None = No
                                    f"`paper-repro data --source meshes --meshes DIR --class {c} --resolution {data.resolution}`")
             load_split(out, c, "all", resolution=data.resolution)  # checks manifest, array, resolution
         return out
-    out = paths.dataset_dir(data.source, data.resolution, root, data.sdf_band)
+    parts = data.min_part_voxels if data.source == "procedural" and data.min_part_voxels != procedural.MIN_PART_VOXELS else None
+    out = paths.dataset_dir(data.source, data.resolution, root, data.sdf_band, parts)
     is_shapenet = data.source == "shapenet"
     count, source_root = (None, paths.shapenet_root()) if is_shapenet else (data.count, None)
     # Already built: no lock needed to read it (a merge replaces files atomically), so runs
     # started together on one dataset do not refuse each other.
     if all(_is_complete(plan_class(data.source, c, data.resolution, count, out, data.seed, data.padding, data.split,
-                                   source_root, data.sdf_band)) for c in categories):
+                                   source_root, data.sdf_band, data.min_part_voxels)) for c in categories):
         return out
     report = build_dataset(
         data.source, categories, data.resolution, count, out,
         workers=workers, seed=data.seed, padding=data.padding, split=data.split,
-        band=data.sdf_band, root=source_root, progress=progress,
+        band=data.sdf_band, root=source_root, progress=progress, part_voxels=data.min_part_voxels,
     )
     empty = [c for c, r in report.classes.items() if not r.merged or r.ok == 0]
     if empty:

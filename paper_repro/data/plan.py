@@ -92,6 +92,7 @@ class ShapeTask:
     rel_path: str | None = None  # file sources: path relative to the root, as recorded
     file_type: str | None = None  # file sources: format told from the content
     band: float | None = None  # mesh_to_sdf's band (None: exact everywhere)
+    part_voxels: float = procedural.MIN_PART_VOXELS  # procedural: thinnest part, voxels of the grid
 
     @property
     def npy(self) -> Path:
@@ -148,7 +149,8 @@ def _file_items(source: str, category: str, root: Path, count: int | None) -> li
     return [(i, sid, str(p), Path(p).relative_to(root).as_posix(), fmt) for i, (sid, p, fmt) in enumerate(found)]
 
 
-def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root, band=None) -> ClassPlan:
+def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root, band=None,
+               part_voxels=procedural.MIN_PART_VOXELS) -> ClassPlan:
     class_dir = Path(out_dir) / category
     key = {"source": source, "category": category, "resolution": int(resolution), "padding": float(padding),
            "sdf_version": geometry.SDF_ALGORITHM_VERSION}
@@ -161,6 +163,10 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
     if source == "procedural":
         key["seed"] = int(seed)
         key["generator_version"] = procedural.GENERATOR_VERSION
+        # Another part floor is another shape; absent at the default, so datasets built before
+        # the floor was a setting keep their identity.
+        if float(part_voxels) != procedural.MIN_PART_VOXELS:
+            key["min_part_voxels"] = float(part_voxels)
         identity["generator_version"] = procedural.GENERATOR_VERSION
         items = [(i, f"{i:05d}", None, None, None) for i in range(int(count))]
         hashes = [None] * len(items)
@@ -174,7 +180,8 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
         ShapeTask(category=category, index=i, shape_id=sid, source=source, seed=int(seed), resolution=int(resolution),
               padding=float(padding), split=assign_split(category, sid, seed, split),
               key=dict(key, id=sid, path=rel, **({"content_sha256": h} if p is not None else {})),
-              class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt, band=banded.get("sdf_band"))
+              class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt, band=banded.get("sdf_band"),
+              part_voxels=float(part_voxels))
         for (i, sid, p, rel, fmt), h in zip(items, hashes)
     ]
     build = {
@@ -188,12 +195,15 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
         "generator_version": procedural.GENERATOR_VERSION if source == "procedural" else None,
         "ids_sha256": canonical_hash([t.shape_id for t in tasks]),
         **banded,
+        **({"min_part_voxels": key["min_part_voxels"]} if "min_part_voxels" in key else {}),
     }
     return ClassPlan(category, class_dir, tasks, build, identity, provenance)
 
 
 #: Build parameters that define a dataset folder: another value there is another dataset.
-_DEFINING = ("source", "category", "resolution", "padding", "seed", "split_fractions", "sdf_band")
+_DEFINING = ("source", "category", "resolution", "padding", "seed", "split_fractions", "sdf_band", "min_part_voxels")
+#: Defining parameters that are absent at their default (an absent one still differs from a value).
+_ABSENT_AT_DEFAULT = ("sdf_band", "min_part_voxels")
 
 
 def _existing_build(class_dir: Path) -> dict | None:
@@ -206,7 +216,7 @@ def _existing_build(class_dir: Path) -> dict | None:
         key = (read_json(record_path) or {}).get("key") or {}
         return {"source": key.get("source"), "category": key.get("category"), "resolution": key.get("resolution"),
                 "padding": key.get("padding"), "seed": key.get("seed", None), "split_fractions": None,
-                "sdf_band": key.get("sdf_band")}
+                "sdf_band": key.get("sdf_band"), "min_part_voxels": key.get("min_part_voxels")}
     return None
 
 
@@ -216,7 +226,7 @@ def check_folder(plan: ClassPlan, overwrite: bool) -> None:
     if old is None:
         return
     new = {k: plan.build.get(k) for k in _DEFINING}
-    differ = [k for k in _DEFINING if (old.get(k) is not None or k == "sdf_band") and old.get(k) != new[k]
+    differ = [k for k in _DEFINING if (old.get(k) is not None or k in _ABSENT_AT_DEFAULT) and old.get(k) != new[k]
               and not (k == "seed" and plan.build["source"] != "procedural")]
     if not differ:
         return

@@ -19,7 +19,9 @@ one reference shape.
 It reads the generator and draws from its own ``torch.Generator`` only, so monitoring changes
 nothing in the run: the same seed gives the same weights with or without it. The raw output
 is measured (the LFG before its low-pass, the voxel baseline's occupancy at 0.5): what the
-generator itself has learnt, at the cost of a few seconds per checkpoint.
+generator itself has learnt, at the cost of a few seconds per checkpoint. A run that keeps a
+weight average (``train.ema_decay``) has it measured too, on the same latents, into
+:data:`~paper_repro.paths.QUALITY_EMA_NAME`: one run compares the two.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from ..io import atomic_write_text
 from ..mesh import field_to_mesh
 from ..metrics import largest_piece_share, point_set_metrics, sample_surface_points_batch
 from ..models.lfg import sample_z
-from ..paths import QUALITY_NAME
+from ..paths import QUALITY_EMA_NAME, QUALITY_NAME
 
 __all__ = ["QUALITY_COLUMNS", "SET_COLUMNS", "SURFACE_LEVELS", "QualityMonitor", "read_quality"]
 
@@ -126,17 +128,23 @@ class QualityMonitor:
             row.update({k: float(found[k]) for k in SET_COLUMNS})
         return {**row, "seconds": time.perf_counter() - start}
 
-    def __call__(self, step: int, generator: nn.Module) -> None:
+    def __call__(self, step: int, generator: nn.Module, averaged: nn.Module | None = None) -> None:
         """Measure and write the row of ``step``, replacing rows of this step or later (left by a
-        killed run that is now resumed)."""
-        row = {"step": int(step), **self.measure(generator)}
-        kept = [r for r in read_quality(self.path) if r["step"] < step] if self.path.is_file() else []
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=QUALITY_COLUMNS, lineterminator="\n")
-        writer.writeheader()
-        for r in [*kept, row]:
-            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
-        atomic_write_text(self.path, buf.getvalue())
+        killed run that is now resumed); the weight average ``averaged``, when given, is
+        measured on the same latents into :data:`~paper_repro.paths.QUALITY_EMA_NAME`."""
+        _write_row(self.path, {"step": int(step), **self.measure(generator)})
+        if averaged is not None:
+            _write_row(self.path.with_name(QUALITY_EMA_NAME), {"step": int(step), **self.measure(averaged)})
+
+
+def _write_row(path: Path, row: dict) -> None:
+    kept = [r for r in read_quality(path) if r["step"] < row["step"]] if path.is_file() else []
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=QUALITY_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for r in [*kept, row]:
+        writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    atomic_write_text(path, buf.getvalue())
 
 
 def read_quality(path: str | Path) -> list[dict]:

@@ -40,11 +40,12 @@ from .checkpoint import (
     load_generator,
     load_module_state,
     restore_rng,
+    sampling_state,
     save_checkpoint,
     state_fingerprint,
 )
 from .devices import DeviceError, DistContext, resolve_device
-from .gan import EpochSampler, SkipRule, StepStats, Trainer, TrainingDiverged, discriminator_accuracy, gan_loss
+from .gan import EMA, EpochSampler, SkipRule, StepStats, Trainer, TrainingDiverged, discriminator_accuracy, gan_loss
 from .kinds import KINDS, KindSpec, TrainData, frequency_pair_data, occupancy_data, scaled_sdf_data
 from .loop import TrainingDataError, TrainResult, run_seed, train, train_on_arrays
 from .runs import (

@@ -21,11 +21,14 @@ weights_only=True)`` reads (only tensors, dicts, lists, tuples, numbers, strings
 ``category``       shape class; ``manifest_hash`` of the dataset; ``git_rev``; ``seed``
 ``world_size``     processes that trained it; ``fingerprints`` one parameter hash per rank
 ``seconds``        training wall time so far
+``generator_ema``  only with ``train.ema_decay``: ``weights`` (the averaged G's state dict)
+                   and ``updates``
 =================  ==========================================================================
 
 ``generator.pt`` (:data:`WEIGHTS_FORMAT`), small and inference-only: ``format``,
-``format_version``, ``kind``, ``generator`` (floating tensors cast to float16 by default),
-``profile``, ``category``, ``manifest_hash``, ``git_rev``, ``step``.
+``format_version``, ``kind``, ``generator`` (floating tensors cast to float16 by default; the
+weight average when the run kept one), ``averaged`` (bool), ``profile``, ``category``,
+``manifest_hash``, ``git_rev``, ``step``.
 
 A truncated, foreign, wrong-shape or wrong-dtype file raises :class:`CheckpointError` (a
 :class:`~paper_repro.errors.ReproError`) naming the file and the reason. A write that fails
@@ -46,7 +49,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..config import ConfigError, Profile, profile_from_dict
+from ..config import ConfigError, Profile, profile_from_dict, profile_to_dict
 from ..errors import ReproError
 from ..io import atomic_path
 from ..models import build_models
@@ -68,6 +71,7 @@ __all__ = [
     "load_module_state",
     "state_fingerprint",
     "export_weights",
+    "sampling_state",
     "load_generator",
 ]
 
@@ -287,7 +291,11 @@ def check_resumable(ckpt: Mapping[str, Any], profile: dict[str, Any], path: str 
     Only the keys in :data:`RESUMABLE_CHANGES` may differ, and, given the run's ``kind``, the
     entries :data:`UNUSED_BY_KIND` says it never reads.
     """
-    old, new = _flatten(ckpt["profile"]), _flatten(profile)
+    try:  # settings newer than the checkpoint take their defaults, as when it is loaded
+        old = _flatten(profile_to_dict(profile_from_dict(ckpt["profile"])))
+    except ConfigError:
+        old = _flatten(ckpt["profile"])
+    new = _flatten(profile)
     unused = UNUSED_BY_KIND.get(kind, ())
 
     def matters(key: str) -> bool:
@@ -372,19 +380,43 @@ def export_weights(ckpt: str | os.PathLike | Mapping[str, Any], out_path: str | 
     """
     if not isinstance(ckpt, Mapping):
         ckpt = load_checkpoint(ckpt)
-    weights = {k: v.to(dtype) if v.is_floating_point() else v for k, v in ckpt["generator"].items()}
+    state, averaged = sampling_state(ckpt)
+    weights = {k: v.to(dtype) if v.is_floating_point() else v for k, v in state.items()}
     payload = {
         "format": WEIGHTS_FORMAT,
         "format_version": FORMAT_VERSION,
         "kind": ckpt["kind"],
         "step": int(ckpt["step"]),
         "generator": weights,
+        "averaged": averaged,
         "profile": ckpt["profile"],
         "category": ckpt.get("category", ""),
         "manifest_hash": ckpt["manifest_hash"],
         "git_rev": ckpt["git_rev"],
     }
     return save_checkpoint(out_path, payload)
+
+
+def sampling_state(ckpt: Mapping[str, Any], averaged: bool | None = None) -> tuple[Mapping[str, torch.Tensor], bool]:
+    """The generator state a checkpoint or weights file samples with, and whether it is the
+    weight average: the average when the run kept one (``averaged=None``), or as asked.
+
+    Raises
+    ------
+    CheckpointError
+        ``averaged=True`` for a file without an average.
+    """
+    has = isinstance(ckpt.get("generator_ema"), Mapping)
+    if averaged is None:
+        averaged = has or bool(ckpt.get("averaged", False))
+    if ckpt.get("format") == WEIGHTS_FORMAT:
+        if averaged != bool(ckpt.get("averaged", False)):
+            raise CheckpointError(f"the weights file holds only the {'averaged' if ckpt.get('averaged') else 'raw'} "
+                                  "generator; use the run's checkpoint.pt for the other")
+        return ckpt["generator"], averaged
+    if averaged and not has:
+        raise CheckpointError("the checkpoint holds no weight average (trained without train.ema_decay)")
+    return (ckpt["generator_ema"]["weights"] if averaged else ckpt["generator"]), averaged
 
 
 def _resolve(path_or_dir: Path) -> Path:
@@ -396,8 +428,8 @@ def _resolve(path_or_dir: Path) -> Path:
     raise CheckpointNotFoundError(f"{path_or_dir}: holds neither {CHECKPOINT_NAME} nor {WEIGHTS_NAME}")
 
 
-def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torch.device = "cpu"
-                   ) -> tuple[nn.Module, Profile, dict[str, Any]]:
+def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torch.device = "cpu",
+                   averaged: bool | None = None) -> tuple[nn.Module, Profile, dict[str, Any]]:
     """A trained generator in eval mode, from a full checkpoint or an exported weights file.
 
     Parameters
@@ -406,12 +438,15 @@ def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torc
         checkpoint is preferred, being exact float32).
     kind : ``"lfg"``, ``"hfg"`` or ``"voxel"``; a file of another kind is refused.
     device : where the returned module lives.
+    averaged : the weight average (True), the raw generator (False), or whichever the file
+        samples with (None: the average when the run kept one).
 
     Returns
     -------
     G : the generator, float32, ``eval()``.
     profile : the resolved :class:`~paper_repro.config.Profile` it was trained with.
-    meta : ``path``, ``format``, ``kind``, ``step``, ``category``, ``manifest_hash``, ``git_rev``.
+    meta : ``path``, ``format``, ``kind``, ``step``, ``category``, ``manifest_hash``, ``git_rev``,
+        ``averaged``.
     """
     path = _resolve(Path(path_or_dir))
     obj = _validate(_read(path, "cpu"), path, (CHECKPOINT_FORMAT, WEIGHTS_FORMAT), kind)
@@ -420,7 +455,11 @@ def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torc
     except ConfigError as exc:
         raise CheckpointError(f"{path}: its profile does not load with this code: {exc}") from None
     generator, _ = build_models(kind, profile)
-    state = {k: v.float() if v.is_floating_point() else v for k, v in obj["generator"].items()}
+    try:
+        chosen, averaged = sampling_state(obj, averaged)
+    except CheckpointError as exc:
+        raise CheckpointError(f"{path}: {exc}") from None
+    state = {k: v.float() if v.is_floating_point() else v for k, v in chosen.items()}
     load_module_state(generator, state, path, "generator")
     meta = {
         "path": str(path),
@@ -430,5 +469,6 @@ def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torc
         "category": obj.get("category", ""),
         "manifest_hash": obj["manifest_hash"],
         "git_rev": obj["git_rev"],
+        "averaged": averaged,
     }
     return generator.to(device).eval(), profile, meta

@@ -35,6 +35,15 @@ discriminator scores, real and generated, in its own step and in the generator's
 generator, checkpointed); *label smoothing* sets the real target of the discriminator's loss
 to ``1 - label_smoothing``. The accuracy that drives skipping is measured on the noisy inputs.
 
+Weight averaging (:attr:`~paper_repro.config.TrainConfig.ema_decay`, off by default; the paper
+does not average): an exponential moving average of the generator's weights (Karras et al.
+2018, Yazici et al. 2019), updated after every generator step as
+``ema <- d_t ema + (1 - d_t) G`` with ``d_t = min(ema_decay, (1 + t) / (10 + t))`` (the
+warm-up keeps early averages from clinging to the initialisation). BatchNorm's running
+statistics are averaged the same way. The average never feeds back into training: the same
+seed gives the same ``G`` with it or without it. It is checkpointed, and what is sampled and
+exported when it is on (:class:`EMA`).
+
 Multi-process training (launched by ``torchrun``, see :mod:`paper_repro.training.devices`):
 each process holds a replica wrapped in ``DistributedDataParallel`` and takes a disjoint shard
 ``batch[rank::world_size]`` of each global batch of ``train.batch_size`` samples, so gradients
@@ -49,6 +58,7 @@ ranks' parameters agree.
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import os
 import time
@@ -74,6 +84,7 @@ __all__ = [
     "SkipRule",
     "EpochSampler",
     "StepStats",
+    "EMA",
     "Trainer",
 ]
 
@@ -187,6 +198,43 @@ class EpochSampler:
         self.perm, self.cursor, self.epoch = state["perm"].clone(), int(state["cursor"]), int(state["epoch"])
 
 
+class EMA:
+    """An exponential moving average of a module's floating state (parameters and buffers).
+
+    Parameters
+    ----------
+    module : the network whose weights are averaged (a deep copy is kept, in eval mode).
+    decay : the largest per-step decay ``d`` in ``(0, 1)``; step ``t`` uses
+        ``min(d, (1 + t) / (10 + t))``.
+    """
+
+    def __init__(self, module: nn.Module, decay: float) -> None:
+        if not 0.0 < decay < 1.0:
+            raise ValueError(f"ema decay must be in (0, 1), got {decay}")
+        self.decay = float(decay)
+        self.module = copy.deepcopy(module).eval().requires_grad_(False)
+        self.updates = 0
+
+    @torch.no_grad()
+    def update(self, module: nn.Module) -> None:
+        """Move the average towards ``module``'s current state; integer buffers are copied."""
+        d = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        mine = self.module.state_dict()
+        for name, value in module.state_dict().items():
+            if value.is_floating_point():
+                mine[name].lerp_(value.detach(), 1.0 - d)
+            else:
+                mine[name].copy_(value)
+        self.updates += 1
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"weights": self.module.state_dict(), "updates": self.updates}
+
+    def load_state_dict(self, state: Mapping[str, Any], path: str | os.PathLike) -> None:
+        load_module_state(self.module, state["weights"], path, "averaged generator")
+        self.updates = int(state["updates"])
+
+
 # --------------------------------------------------------------------------- one training step
 @dataclass(frozen=True)
 class StepStats:
@@ -259,6 +307,7 @@ class Trainer:
         self.noise_generator = torch.Generator().manual_seed(seed + 3)
         self.instance_noise, self.label_smoothing, self.total_steps = tc.instance_noise, tc.label_smoothing, tc.steps
         self.skip = SkipRule(tc.d_skip_accuracy)
+        self.ema = EMA(self.G, tc.ema_decay) if tc.ema_decay > 0 else None
         self.step = 0
         self.seconds = 0.0
         if self.ctx.world_size > 1:
@@ -329,6 +378,8 @@ class Trainer:
         self.opt_g.zero_grad(set_to_none=True)
         loss_g.backward()
         self.opt_g.step()
+        if self.ema is not None:
+            self.ema.update(self.G)
 
         correct, total = _correct(real_logits.detach(), fake_logits)
         values = torch.stack([loss_d.detach(), loss_g.detach(), loss_l1.detach(), correct.to(loss_d.dtype)])
@@ -359,6 +410,11 @@ class Trainer:
             gens["noise"] = self.noise_generator
         return gens
 
+    @property
+    def sampling_generator(self) -> nn.Module:
+        """The generator that is sampled and exported: the weight average when it is on, else ``G``."""
+        return self.ema.module if self.ema is not None else self.G
+
     def fingerprints(self) -> list[str]:
         """Parameter hash of G and D on every rank (a collective call under DDP)."""
         mine = state_fingerprint(self.G) + ":" + state_fingerprint(self.D)
@@ -380,6 +436,7 @@ class Trainer:
             "sampler": self.sampler.state_dict(),
             "skip": self.skip.state_dict(),
             "seconds": self.seconds,
+            **({"generator_ema": self.ema.state_dict()} if self.ema is not None else {}),
         }
 
     def load_state_dict(self, state: Mapping[str, Any], path: str | os.PathLike = "<state>") -> None:
@@ -394,5 +451,9 @@ class Trainer:
         restore_rng(state["rng"], self._generators())
         self.sampler.load_state_dict(state["sampler"])
         self.skip.load_state_dict(state["skip"])
+        if self.ema is not None:
+            if "generator_ema" not in state:
+                raise CheckpointError(f"{path}: has no weight average, but the profile asks for one (train.ema_decay)")
+            self.ema.load_state_dict(state["generator_ema"], path)
         self.step = int(state["step"])
         self.seconds = float(state.get("seconds", 0.0))

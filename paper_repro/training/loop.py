@@ -114,7 +114,8 @@ def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_d
     fields : (N, R, R, R) float32 raw signed distances (positive inside), ``R =
         profile.data.resolution``, in the frame of :mod:`paper_repro.grid`.
     out_dir : the run folder (checkpoint, exported weights, config, log).
-    on_checkpoint : called as ``on_checkpoint(step, generator)`` on the main process after
+    on_checkpoint : called as ``on_checkpoint(step, generator)`` (with ``averaged=`` the weight
+        average too when ``train.ema_decay`` is on) on the main process after
         every checkpoint is written (and after the last), e.g. an
         :class:`paper_repro.evaluation.QualityMonitor`; it must not change the generator or
         draw from the global RNG (the run stays reproducible).
@@ -224,7 +225,10 @@ def _run(spec: KindSpec, kind: str, profile: Profile, fields: np.ndarray, out_di
                 "world_size": ctx.world_size, "fingerprints": prints,
             })
             if on_checkpoint is not None:
-                on_checkpoint(trainer.step, trainer.G)
+                if trainer.ema is None:
+                    on_checkpoint(trainer.step, trainer.G)
+                else:
+                    on_checkpoint(trainer.step, trainer.G, averaged=trainer.ema.module)
         saved["step"] = trainer.step
 
     log = RunLog(out_dir, start, tc.steps, f"{kind} {category}".strip(), enabled=ctx.is_main, progress=progress)

@@ -80,9 +80,10 @@ MIN_PART_VOXELS = 2.0
 _FILL = 0.9
 
 
-def min_thickness(resolution: int | None) -> float:
-    """Thinnest part as a fraction of a shape's longest side, for an ``R^3`` grid (0 for None)."""
-    return 0.0 if resolution is None else MIN_PART_VOXELS / (_FILL * int(resolution))
+def min_thickness(resolution: int | None, part_voxels: float = MIN_PART_VOXELS) -> float:
+    """Thinnest part as a fraction of a shape's longest side: ``part_voxels`` voxels of an
+    ``R^3`` grid (0 for None)."""
+    return 0.0 if resolution is None else float(part_voxels) / (_FILL * int(resolution))
 
 
 
@@ -115,52 +116,59 @@ def shape_rng(category: str, index: int, seed: int = 0) -> np.random.Generator:
     return np.random.default_rng(int.from_bytes(hashlib.sha256(key).digest()[:16], "little"))
 
 
-def _make(category: str, builder, index: int, seed: int, resolution: int | None) -> ProceduralShape:
-    asm, variant, params = builder(shape_rng(category, index, seed), min_thickness(resolution))
+def _make(category: str, builder, index: int, seed: int, resolution: int | None,
+          part_voxels: float = MIN_PART_VOXELS) -> ProceduralShape:
+    asm, variant, params = builder(shape_rng(category, index, seed), min_thickness(resolution, part_voxels))
     v, f = asm.mesh()
     v[:, 1] -= v[:, 1].min()  # tilted legs' end caps dip a little below the floor
     params = _plain(params)
     params["parts"] = len(asm.parts)
     params["made_for_resolution"] = resolution
+    if float(part_voxels) != MIN_PART_VOXELS:  # absent at the default: older records stay as they were
+        params["min_part_voxels"] = float(part_voxels)
     return ProceduralShape(vertices=v, faces=f, category=category, index=int(index), seed=int(seed), variant=variant,
                            params=params)
 
 
-def make_chair(index: int, seed: int = 0, resolution: int | None = None) -> ProceduralShape:
+def make_chair(index: int, seed: int = 0, resolution: int | None = None,
+               part_voxels: float = MIN_PART_VOXELS) -> ProceduralShape:
     """Chair ``index`` of ``seed``: four legs, swivel star base or sled; solid, slatted or
     railed back; with or without arms. About 0.45-0.65 m wide, 0.8-1.1 m tall. Thin parts are
     at least :data:`MIN_PART_VOXELS` voxels of a ``resolution^3`` grid (None: nominal)."""
-    return _make("chair", build_chair, index, seed, resolution)
+    return _make("chair", build_chair, index, seed, resolution, part_voxels)
 
 
-def make_table(index: int, seed: int = 0, resolution: int | None = None) -> ProceduralShape:
+def make_table(index: int, seed: int = 0, resolution: int | None = None,
+               part_voxels: float = MIN_PART_VOXELS) -> ProceduralShape:
     """Table ``index`` of ``seed``: rectangular or round top on four legs, one or two
     pedestals or trestles, with or without aprons, stretchers or a shelf. 0.6-1.8 m wide.
     Thin parts as :func:`make_chair`."""
-    return _make("table", build_table, index, seed, resolution)
+    return _make("table", build_table, index, seed, resolution, part_voxels)
 
 
-def make_car(index: int, seed: int = 0, resolution: int | None = None) -> ProceduralShape:
+def make_car(index: int, seed: int = 0, resolution: int | None = None,
+             part_voxels: float = MIN_PART_VOXELS) -> ProceduralShape:
     """Car ``index`` of ``seed``: sedan, SUV, pickup or sports car; lower body from extruded
     side profiles with wheel wells, a tapered cabin loft, bumpers, mirrors, spoked or disc
     wheels, and per class roof rails, spare tyre, rear wing or an open bed. 4.2-5.6 m long.
     Thin parts as :func:`make_chair`."""
-    return _make("car", build_car, index, seed, resolution)
+    return _make("car", build_car, index, seed, resolution, part_voxels)
 
 
 #: class -> the builder ``(rng, floor) -> (assembly, variant, params)`` behind its generator;
 #: ``floor`` is :func:`min_thickness` of the resolution.
 BUILDERS: dict[str, Callable[..., tuple[Any, str, dict]]] = {"chair": build_chair, "table": build_table, "car": build_car}
 
-#: class -> generator ``(index, seed=0, resolution=None) -> ProceduralShape``; its keys are the
+#: class -> generator ``(index, seed=0, resolution=None, part_voxels=2) -> ProceduralShape``; its keys are the
 #: procedural classes (:data:`paper_repro.config.CATEGORIES`).
 GENERATORS: dict[str, Callable[..., ProceduralShape]] = {"chair": make_chair, "table": make_table, "car": make_car}
 
 
-def make_shape(category: str, index: int, seed: int = 0, resolution: int | None = None) -> ProceduralShape:
+def make_shape(category: str, index: int, seed: int = 0, resolution: int | None = None,
+               part_voxels: float = MIN_PART_VOXELS) -> ProceduralShape:
     """Shape ``index`` of class ``category`` (a key of :data:`GENERATORS`) under ``seed``,
-    made for an ``resolution^3`` grid (thin parts at least :data:`MIN_PART_VOXELS` voxels
-    thick; None: nominal thicknesses).
+    made for an ``resolution^3`` grid (thin parts at least ``part_voxels`` voxels thick,
+    default :data:`MIN_PART_VOXELS`; None: nominal thicknesses).
 
     Returns
     -------
@@ -175,4 +183,6 @@ def make_shape(category: str, index: int, seed: int = 0, resolution: int | None 
         raise ValueError(f"shape index must be >= 0, got {index}")
     if resolution is not None and int(resolution) < 1:
         raise ValueError(f"resolution must be >= 1 or None, got {resolution}")
-    return gen(index, seed, resolution)
+    if not 0 < float(part_voxels) <= 16:
+        raise ValueError(f"part_voxels must be in (0, 16], got {part_voxels}")
+    return gen(index, seed, resolution, part_voxels)

@@ -1,0 +1,41 @@
+# The paper's grid on this 2-core CPU: 64^3 fields, the paper's box low-pass |k_i| <= 8,
+# kernel 5, z in U[-1, 1]^200; networks narrower than the paper's (LFG 128-64-32-16 instead of
+# 512-256-128-64), same depth per octave. Widths timed with bench/train_step.py (issue 21:
+# LFG step ~2.2x, HFG ~4.9x the 32^3 cpu profile's). Lengths, part floor, truncation and
+# weight averaging are chosen by equal-budget comparisons (docs/data.md, "Choosing the 64^3
+# profile"); values marked "provisional" are still being measured.
+data:
+  resolution: 64
+  # >= 100 held-out test shapes per class (split 0.8 / 0.1 / 0.1).
+  count: 1200
+  # provisional: 2 voxels of 64^3 (0.03125); compared with 4 voxels.
+  truncation: 0.03125
+  # exact within 8 voxels of 64^3, +-0.125 beyond (the scaled fields are the same for every
+  # truncation <= the band): several times faster builds.
+  sdf_band: 0.125
+  # provisional: thin parts of 2 voxels of 64^3; compared with 4 (the 32^3 data's thickness).
+  min_part_voxels: 2.0
+spectral:
+  cutoff: 8
+lfg:
+  channels: [128, 64, 32, 16]
+voxel:
+  channels: [128, 64, 32, 16]
+hfg:
+  base_channels: 16
+  max_channels: 128
+  depth: 4
+  disc_channels: 16
+  disc_layers: 3
+voxel_train:
+  # As the cpu profile (README "Where we differ"): D 1e-3, label smoothing, instance noise.
+  lr_d: 1.0e-3
+  label_smoothing: 0.1
+  instance_noise: 0.1
+train:
+  batch_size: 16
+  steps: 3000
+  checkpoint_every: 200
+  log_every: 10
+  # The weight average is kept and measured beside the raw generator (quality_ema.csv).
+  ema_decay: 0.999
