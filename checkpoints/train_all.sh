@@ -19,7 +19,7 @@ dataset=()
 # Items are class:kind[:steps]; steps overrides the profile's train.steps for that model.
 # Order: what the figures need first (the LFG and HFG of the chair), then the rest. At the cpu
 # profile the lengths are the shipped models' (each checkpoint's command.txt), chosen from the
-# quality monitor's curves (README, "Status"): LFG 3000 (car 1500), chair HFG 2000 (the profile's
+# quality monitor's curves (docs/evaluation.md, "Status"): LFG 3000 (car 1500), chair HFG 2000 (the profile's
 # train.steps), other HFGs 1500, voxel baselines 1000.
 default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
 [ "$profile" = cpu ] && default_order="chair:lfg:3000 chair:hfg table:lfg:3000 car:lfg:1500 chair:voxel:1000 \

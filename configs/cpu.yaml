@@ -7,7 +7,7 @@ data:
   resolution: 32
   count: 512
   # 2 voxels of 32^3: thin parts keep inside values near -1 instead of ~0.06 of the range.
-  # Chosen by equal-budget chair LFG runs of 2, 4 and 8 voxels (README, "Scaling for tanh").
+  # Chosen by equal-budget chair LFG runs of 2, 4 and 8 voxels (docs/data.md, "Scaling for tanh").
   truncation: 0.0625
 spectral:
   cutoff: 4
@@ -24,7 +24,7 @@ hfg:
 voxel_train:
   # Wu et al.'s G rate 2.5e-3 and beta1 0.5 (the TrainOverrides defaults). Their D rate 1e-5
   # left D unable to tell real from generated at this budget (COV-CD 0.017 at step 200, the
-  # README's "Where we differ"): D 1e-3, one-sided label smoothing and instance noise instead.
+  # docs/differences.md): D 1e-3, one-sided label smoothing and instance noise instead.
   lr_d: 1.0e-3
   label_smoothing: 0.1
   instance_noise: 0.1

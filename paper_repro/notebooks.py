@@ -1,8 +1,9 @@
 """Execute the numbered notebooks in order: the engine behind ``make figures`` and
 ``make notebooks-html``.
 
-Each notebook takes papermill parameters (``profile``, ``category``, ``seed``, ``train``) in
-a cell tagged ``parameters``; the executed copies go to ``build/notebooks/<profile>/`` (not
+Each notebook (but ``00_index``, the reading order, which holds no code and is not run)
+takes papermill parameters (``profile``, ``category``, ``seed``, ``train``) in a cell tagged
+``parameters``; the executed copies go to ``build/notebooks/<profile>/`` (not
 in git) and the figures to :func:`paper_repro.paths.figures_dir`. With ``html=True``
 (``--html``) each executed notebook is also written as one static, self-contained HTML page
 under ``build/html/<profile>/`` (:func:`export_html`), with an ``index.html``: the figures are
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .io import atomic_write_text
-from .paths import FIGURES_ENV, NOTEBOOKS_DIR, build_dir
+from .paths import FIGURES_ENV, INDEX_NOTEBOOK, NOTEBOOKS_DIR, build_dir
 
 __all__ = ["HTML_DIRNAME", "NotebookRun", "list_notebooks", "run_notebooks", "export_html", "main"]
 
@@ -55,9 +56,10 @@ class NotebookRun:
 
 
 def list_notebooks(only: list[str] | None = None) -> list[Path]:
-    """The numbered notebooks (``NN_name.ipynb``) in order, optionally those whose name
-    starts with one of ``only`` (e.g. ``["04", "05_surface"]``)."""
-    books = sorted(p for p in NOTEBOOKS_DIR.glob("[0-9][0-9]_*.ipynb"))
+    """The numbered notebooks (``NN_name.ipynb``) that run, in order, optionally those whose
+    name starts with one of ``only`` (e.g. ``["04", "05_surface"]``). The index
+    (:data:`~paper_repro.paths.INDEX_NOTEBOOK`) is not one of them: it has no code to run."""
+    books = sorted(p for p in NOTEBOOKS_DIR.glob("[0-9][0-9]_*.ipynb") if p.name != INDEX_NOTEBOOK.name)
     if only:
         books = [p for p in books if any(p.name.startswith(o) for o in only)]
         if not books:

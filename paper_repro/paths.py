@@ -37,6 +37,7 @@ __all__ = [
     "FIGURES_DIR",
     "RESULTS_DIR",
     "NOTEBOOKS_DIR",
+    "INDEX_NOTEBOOK",
     "CHECKPOINTS_DIR",
     "BUILD_DIR",
     "MESHES_DIR",
@@ -82,6 +83,8 @@ CONFIGS_DIR = REPO_ROOT / "configs"
 FIGURES_DIR = REPO_ROOT / "figures"
 RESULTS_DIR = REPO_ROOT / "results"  # committed evaluation tables (paper_repro.evaluation)
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
+#: The reading order of the notebooks and what they share; markdown only, never executed.
+INDEX_NOTEBOOK = NOTEBOOKS_DIR / "00_index.ipynb"
 CHECKPOINTS_DIR = REPO_ROOT / "checkpoints"  # shipped, committed CPU checkpoints
 BUILD_DIR = REPO_ROOT / "build"  # executed notebooks, scratch output; not in git
 #: Five real, freely licensed meshes (soup, holes, several shells; licences in its README.md),

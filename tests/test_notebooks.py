@@ -22,10 +22,11 @@ from paper_repro import pretrained
 from paper_repro.paths import WEIGHTS_NAME
 from paper_repro.figures import EXPECTED_FIGURES
 from paper_repro.notebooks import list_notebooks, run_notebooks
-from paper_repro.paths import NOTEBOOKS_DIR
+from paper_repro.paths import INDEX_NOTEBOOK, NOTEBOOKS_DIR
 from paper_repro.render import gl_unavailable_reason
 
 BOOKS = list_notebooks()
+STORED = sorted(NOTEBOOKS_DIR.glob("*.ipynb"))  # the books and the index
 PARAMETERS = {"profile", "category", "seed", "train"}
 
 
@@ -39,7 +40,7 @@ def test_every_notebook_has_its_figures_listed():
     assert [p.stem for p in BOOKS] == list(EXPECTED_FIGURES)
 
 
-@pytest.mark.parametrize("path", BOOKS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", STORED, ids=lambda p: p.stem)
 def test_stored_without_outputs(path):
     nb, cells = code_cells(path)
     nbformat.validate(nb)
@@ -82,6 +83,53 @@ def test_saves_exactly_its_expected_figures(path):
     saved = tuple(re.findall(r'save_figure\(\s*\w+\s*,\s*"([^"]+)"', source))
     assert saved == EXPECTED_FIGURES[path.stem]
     assert source.count("save_figure(") == len(saved)
+
+
+# --------------------------------------------------------------------------- how they read
+def markdown(path) -> str:
+    return "\n".join(c.source for c in nbformat.read(path, as_version=4).cells if c.cell_type == "markdown")
+
+
+def test_index_is_markdown_and_lists_every_notebook_in_order():
+    assert INDEX_NOTEBOOK.is_file() and INDEX_NOTEBOOK not in BOOKS, "the index is stored, not run"
+    nb = nbformat.read(INDEX_NOTEBOOK, as_version=4)
+    assert all(c.cell_type == "markdown" for c in nb.cells), "the index holds no code"
+    linked = re.findall(r"\]\((\d\d_\w+)\.ipynb\)", nb.cells[0].source)
+    assert list(dict.fromkeys(linked)) == [p.stem for p in BOOKS], "the index's table lists every notebook, in order"
+    with pytest.raises(FileNotFoundError):
+        list_notebooks(["00"])
+
+
+@pytest.mark.parametrize("path", BOOKS, ids=lambda p: p.stem)
+def test_links_to_its_neighbours_top_and_bottom(path):
+    order = [INDEX_NOTEBOOK, *BOOKS]
+    i = order.index(path)
+    nb = nbformat.read(path, as_version=4)
+    top, bottom = nb.cells[0].source, nb.cells[-1].source
+    assert nb.cells[0].source.startswith("# "), "the first line is the title (the HTML index reads it)"
+    wanted = {"00_index.ipynb", *(p.name for p in order[max(i - 1, 1):i + 2] if p is not path)}
+    for cell in (top, bottom):
+        assert wanted <= set(re.findall(r"\]\((\w+\.ipynb)\)", cell)), f"{path.name}: links to {sorted(wanted)}"
+
+
+@pytest.mark.parametrize("path", BOOKS, ids=lambda p: p.stem)
+def test_shows_its_committed_figures_without_running(path):
+    text = markdown(path)
+    for name in EXPECTED_FIGURES[path.stem]:
+        assert f"](../figures/{name}.png)" in text, f"{path.name}: no markdown image of {name}"
+    assert "$" in text, f"{path.name}: the paper's equations, in LaTeX"
+
+
+def test_shared_text_is_said_once_in_the_index():
+    index = markdown(INDEX_NOTEBOOK)
+    for heading in ("## How the notebooks are run", "## What differs from the paper throughout",
+                    "## The committed figures", "## Interactive views"):
+        assert heading in index
+    # Once the boilerplate of every notebook: now the index's, each notebook links to it.
+    for phrase in ("Companion to Jiang", "The parameters cell below is what", "Drag to rotate",
+                   "The view carries the meshes themselves"):
+        holders = [p.stem for p in BOOKS if phrase in markdown(p)]
+        assert not holders, f"{phrase!r} is the index's to say, not {holders}'s"
 
 
 # --------------------------------------------------------------------------- pretrained models
