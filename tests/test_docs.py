@@ -53,6 +53,31 @@ def test_markdown_links_resolve(page):
     assert not broken, f"{page.name}: links to missing files {broken}"
 
 
+def anchors(page: Path) -> set[str]:
+    """The anchors a code host gives the headings of a markdown page (GitHub's rule: lower
+    case, punctuation dropped, spaces to hyphens)."""
+    headings = re.findall(r"^#+\s+(.+?)\s*$", CODE.sub("", page.read_text(encoding="utf-8")), re.M)
+    return {re.sub(r"[^\w\- ]", "", h.lower()).replace(" ", "-") for h in headings}
+
+
+def test_anchors_follow_the_code_hosts_rule(tmp_path):
+    page = tmp_path / "p.md"
+    page.write_text("# Citation and licence\n\n## A dataset's identity\n```\n# not a heading\n```\n")
+    assert anchors(page) == {"citation-and-licence", "a-datasets-identity"}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(REPO_ROOT).as_posix())
+def test_markdown_anchors_resolve(page):
+    text = CODE.sub("", page.read_text(encoding="utf-8"))
+    broken = []
+    for target in LINK.findall(text):
+        path, _, anchor = target.partition("#")
+        if anchor and not re.match(r"[a-z][a-z0-9+.-]*:", path) and (path == "" or path.endswith(".md")):
+            if anchor not in anchors(page.parent / path if path else page):
+                broken.append(target)
+    assert not broken, f"{page.name}: links to missing headings {broken}"
+
+
 @pytest.mark.parametrize("page", DOCS, ids=lambda p: p.name)
 def test_docs_page_says_its_purpose_and_links_back(page):
     lines = page.read_text(encoding="utf-8").splitlines()
