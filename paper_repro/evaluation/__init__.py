@@ -151,7 +151,7 @@ from .report import (
     evaluation_markdown,
 )
 
-from .monitor import QUALITY_COLUMNS, SET_COLUMNS, SURFACE_LEVELS, QualityMonitor, read_quality
+from .monitor import QUALITY_COLUMNS, SET_COLUMNS, SURFACE_LEVELS, QualityMonitor, read_quality, wholeness
 
 from .novelty import NOVELTY_ROW, novelty_pairs
 from . import loop, monitor, novelty, report

@@ -45,7 +45,7 @@ from ..metrics import largest_piece_share, point_set_metrics, sample_surface_poi
 from ..models.lfg import sample_z
 from ..paths import QUALITY_EMA_NAME, QUALITY_NAME
 
-__all__ = ["QUALITY_COLUMNS", "SET_COLUMNS", "SURFACE_LEVELS", "QualityMonitor", "read_quality"]
+__all__ = ["QUALITY_COLUMNS", "SET_COLUMNS", "SURFACE_LEVELS", "QualityMonitor", "read_quality", "wholeness"]
 
 QUALITY_COLUMNS = ("step", "samples", "largest_piece_median", "whole", "no_surface", "mmd_cd", "cov_cd",
                    "one_nna_cd", "seconds")
@@ -114,11 +114,7 @@ class QualityMonitor:
                 fields = generator(self.z.to(device)).float().cpu().numpy()[:, 0]  # (n, R, R, R)
         finally:
             generator.train(was_training)
-        meshes = [field_to_mesh(f, self.level, smooth="none", allow_empty=True) for f in fields]
-        shares = np.array([largest_piece_share(m) for m in meshes])
-        empty = np.array([not ((f > self.level).any() and (f < self.level).any()) for f in fields])
-        row = {"samples": len(shares), "largest_piece_median": float(np.median(shares)),
-               "whole": float(np.mean(shares >= WHOLE)), "no_surface": float(np.mean(empty))}
+        meshes, row = wholeness(fields, self.level)
         row.update(dict.fromkeys(SET_COLUMNS, math.nan))
         reference = self.reference_points()
         surfaced = [m for m in meshes if len(m.faces)]
@@ -135,6 +131,27 @@ class QualityMonitor:
         _write_row(self.path, {"step": int(step), **self.measure(generator)})
         if averaged is not None:
             _write_row(self.path.with_name(QUALITY_EMA_NAME), {"step": int(step), **self.measure(averaged)})
+
+
+def wholeness(fields: np.ndarray, level: float = 0.0) -> tuple[list, dict[str, float]]:
+    """How whole the shapes of ``fields`` are, meshed as the monitor meshes samples.
+
+    Parameters
+    ----------
+    fields : (n, R, R, R) fields, positive inside (a generator's output or raw data).
+    level : the iso level (0 for SDFs, 0.5 for occupancy).
+
+    Returns
+    -------
+    meshes : the n raw marching-cubes meshes (no smoothing, every piece kept).
+    row : ``samples``, ``largest_piece_median`` (of :func:`~paper_repro.metrics.largest_piece_share`),
+        ``whole`` (fraction with a share >= :data:`WHOLE`), ``no_surface`` (fraction without a zero crossing).
+    """
+    meshes = [field_to_mesh(f, level, smooth="none", allow_empty=True) for f in fields]
+    shares = np.array([largest_piece_share(m) for m in meshes])
+    empty = np.array([not ((f > level).any() and (f < level).any()) for f in fields])
+    return meshes, {"samples": len(shares), "largest_piece_median": float(np.median(shares)),
+                    "whole": float(np.mean(shares >= WHOLE)), "no_surface": float(np.mean(empty))}
 
 
 def _write_row(path: Path, row: dict) -> None:
