@@ -30,6 +30,7 @@ from paper_repro.config import load_profile
 from paper_repro.data import ensure_dataset, load_split
 from paper_repro.evaluation import evaluate
 from paper_repro.paths import WEIGHTS_NAME, checkpoint_dir
+from paper_repro.kinds import KINDS
 from paper_repro.pretrained import ensure_trained
 
 from _common import machine, write_json  # bench/_common.py
@@ -52,7 +53,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     if args.profile != "smoke":
-        missing = [k for k in ("lfg", "hfg", "voxel")
+        missing = [k for k in KINDS
                    if not (checkpoint_dir(args.profile, args.category, k) / WEIGHTS_NAME).is_file()]
         if missing:
             print(f"no shipped {args.profile} checkpoints for {args.category}: {', '.join(missing)} missing under "
@@ -60,8 +61,8 @@ def main(argv=None) -> int:
             return 1
     profile = load_profile(args.profile)
     dataset = ensure_dataset(profile, [args.category], progress=False)
-    for kind in ("lfg", "hfg", "voxel"):
-        ensure_trained(kind, args.profile, args.category, progress=False)
+    for kind in KINDS:
+        ensure_trained(kind, profile, args.category, progress=False)
     n_test = len(load_split(dataset, args.category, "test"))
     rss_before = max_rss_mib()
 
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
         tracemalloc.start()
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        results = evaluate(args.profile, [args.category], n=args.n, points=args.points, n_boot=args.boot,
+        results = evaluate(profile, [args.category], n=args.n, points=args.points, n_boot=args.boot,
                            device=args.device, out_dir=Path(out), progress=False)
         wall = time.perf_counter() - t0
     entry = results["classes"][args.category]

@@ -55,7 +55,7 @@ from torch import nn
 
 from paper_repro.config import Profile, load_profile
 from paper_repro.models import build_models
-from paper_repro.training import KINDS, TrainData, Trainer
+from paper_repro.training import KIND_SPECS, TrainData, Trainer
 
 from _common import machine, write_json  # bench/_common.py
 
@@ -154,13 +154,13 @@ def fake_data(kind: str, profile: Profile, n: int) -> TrainData:
     r = profile.data.resolution
     g = torch.Generator().manual_seed(0)
     real = torch.rand(n, 1, r, r, r, generator=g) * 2 - 1
-    cond = torch.rand(n, 1, r, r, r, generator=g) * 2 - 1 if KINDS[kind].z_dim is None else None
+    cond = torch.rand(n, 1, r, r, r, generator=g) * 2 - 1 if KIND_SPECS[kind].z_dim is None else None
     return TrainData(real, cond)
 
 
 def measure(kind: str, profile: Profile, steps: int, d_trained: bool, budget: float = 3.0) -> dict:
     """Best step seconds of ours and of the reference, alternating, after a warm-up each."""
-    spec = KINDS[kind]
+    spec = KIND_SPECS[kind]
     b = profile.train.batch_size
     # ours skips when the previous accuracy exceeds the threshold, the reference when the
     # current one does: 1.0 never skips, -1.0 always does (ours from its second step on).

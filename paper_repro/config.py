@@ -42,6 +42,7 @@ __all__ = [
     "ConfigError",
     "PROFILES",
     "load_profile",
+    "override_profile",
     "profile_from_dict",
     "profile_to_dict",
 ]
@@ -404,6 +405,18 @@ def load_profile(name_or_path: str | Path, **overrides: Any) -> Profile:
         return profile_from_dict(values, name=path.stem)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+
+
+def override_profile(profile: Profile, overrides: Mapping[str, Any]) -> Profile:
+    """``profile`` with nested ``overrides`` applied on top (as :func:`load_profile` applies its
+    own), e.g. ``{"spectral": {"cutoff": 6}}``; the result is checked like any profile.
+
+    Raises
+    ------
+    ConfigError
+        naming the first unknown key or bad value.
+    """
+    return _build(Profile, dict(overrides), "", base=profile)
 
 
 def profile_to_dict(profile: Profile) -> dict[str, Any]:

@@ -16,8 +16,9 @@ touch the working tree. The ``smoke`` profile is never shipped, so it always tra
 
 Example
 -------
+>>> from paper_repro.config import load_profile
 >>> from paper_repro.pretrained import sampler_for
->>> sampler = sampler_for("cpu", "chair")          # shipped LFG + HFG       # doctest: +SKIP
+>>> sampler = sampler_for(load_profile("cpu"), "chair")   # shipped LFG + HFG  # doctest: +SKIP
 >>> stages = sampler.sample(4, seed=0)                                       # doctest: +SKIP
 """
 
@@ -26,14 +27,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-from .config import CATEGORIES, check_category, load_profile
+from .config import CATEGORIES, Profile, check_category
+from .kinds import check_kind
 from .paths import CHECKPOINT_NAME, WEIGHTS_NAME, checkpoint_dir, run_dir
-from .training import KINDS as _TRAINABLE
 from .training import CheckpointError, load_checkpoint
 from .training import train as train_model
 
 __all__ = [
-    "KINDS",
     "shipped_dir",
     "ensure_trained",
     "ensure_all_trained",
@@ -41,12 +41,12 @@ __all__ = [
     "voxel_sampler_for",
 ]
 
-#: The models a notebook may ask for.
-KINDS = tuple(_TRAINABLE)
-
-
 def shipped_dir(profile_name: str, category: str, kind: str) -> Path | None:
-    """The shipped checkpoint folder of a model, or None when it holds no loadable file."""
+    """The shipped checkpoint folder of a model, or None when it holds no loadable file.
+
+    ``profile_name`` is :attr:`Profile.name <paper_repro.config.Profile>`: the shipped folders
+    are named after the profile.
+    """
     folder = checkpoint_dir(profile_name, category, kind)
     if any((folder / name).is_file() for name in (WEIGHTS_NAME, CHECKPOINT_NAME)):
         return folder
@@ -63,20 +63,16 @@ def _finished(folder: Path, steps: int) -> bool:
         return False
 
 
-def _check(kind: str, category: str) -> None:
-    if kind not in KINDS:
-        raise ValueError(f"unknown model kind {kind!r} (known: {', '.join(KINDS)})")
-    check_category(category)
-
-
-def ensure_trained(kind: str, profile_name: str, category: str, *, train: bool = False, progress: bool = True,
+def ensure_trained(kind: str, profile: Profile, category: str, *, train: bool = False, progress: bool = True,
                    device: str | None = None) -> Path:
-    """The folder of a trained ``kind`` model of ``category`` under ``profile_name``.
+    """The folder of a trained ``kind`` model of ``category`` under ``profile``.
 
     Parameters
     ----------
-    kind : ``"lfg"``, ``"hfg"`` or ``"voxel"``.
-    profile_name : ``"smoke"``, ``"cpu"`` or ``"paper"``.
+    kind : ``"lfg"``, ``"hfg"`` or ``"voxel"`` (:data:`paper_repro.kinds.KINDS`).
+    profile : the resolved profile (:func:`paper_repro.config.load_profile`); its name
+        (``"smoke"``, ``"cpu"`` or ``"paper"``) names the shipped and the run folders, and a
+        model trained here trains with it.
     category : one of :data:`~paper_repro.config.CATEGORIES`.
     train : ignore a shipped checkpoint and use (train, resume or reuse) the run folder.
     progress : show the dataset and training progress bars.
@@ -89,12 +85,13 @@ def ensure_trained(kind: str, profile_name: str, category: str, *, train: bool =
         ``config.yaml`` and ``log.csv``), loadable by
         :func:`paper_repro.training.load_generator`.
     """
-    _check(kind, category)
+    check_kind(kind)
+    check_category(category)
+    profile_name = profile.name
     if not train:
         shipped = shipped_dir(profile_name, category, kind)
         if shipped is not None:
             return shipped
-    profile = load_profile(profile_name)
     out = run_dir(profile_name, category, kind)
     if _finished(out, profile.train.steps):
         return out
@@ -110,14 +107,14 @@ def ensure_trained(kind: str, profile_name: str, category: str, *, train: bool =
     return out
 
 
-def ensure_all_trained(kind: str, profile_name: str, categories: Sequence[str] = CATEGORIES, *,
+def ensure_all_trained(kind: str, profile: Profile, categories: Sequence[str] = CATEGORIES, *,
                        train: bool = False, progress: bool = True, device: str | None = None) -> dict[str, Path]:
     """:func:`ensure_trained` for several classes, in order: ``{category: folder}``."""
-    return {c: ensure_trained(kind, profile_name, c, train=train, progress=progress, device=device)
+    return {c: ensure_trained(kind, profile, c, train=train, progress=progress, device=device)
             for c in categories}
 
 
-def sampler_for(profile_name: str, category: str, *, train: bool = False, device: str = "cpu",
+def sampler_for(profile: Profile, category: str, *, train: bool = False, device: str = "cpu",
                 symmetry: str | None = None, batch_size: int = 8, use_hfg: bool = True):
     """A :class:`~paper_repro.sampling.Sampler` (LFG + HFG) of one class, trained if needed.
 
@@ -128,12 +125,12 @@ def sampler_for(profile_name: str, category: str, *, train: bool = False, device
     from .sampling import DEFAULT_SYMMETRY, Sampler
 
     symmetry = DEFAULT_SYMMETRY if symmetry is None else symmetry
-    lfg = ensure_trained("lfg", profile_name, category, train=train)
-    hfg = ensure_trained("hfg", profile_name, category, train=train) if use_hfg else None
+    lfg = ensure_trained("lfg", profile, category, train=train)
+    hfg = ensure_trained("hfg", profile, category, train=train) if use_hfg else None
     return Sampler.from_checkpoints(lfg, hfg, device=device, symmetry=symmetry, batch_size=batch_size)
 
 
-def voxel_sampler_for(profile_name: str, category: str, *, train: bool = False, device: str = "cpu",
+def voxel_sampler_for(profile: Profile, category: str, *, train: bool = False, device: str = "cpu",
                       symmetry: str = "none", batch_size: int = 8):
     """A :class:`~paper_repro.sampling.VoxelSampler` of the voxel 3D-GAN baseline of one class.
 
@@ -141,5 +138,5 @@ def voxel_sampler_for(profile_name: str, category: str, *, train: bool = False, 
     """
     from .sampling import VoxelSampler
 
-    folder = ensure_trained("voxel", profile_name, category, train=train)
+    folder = ensure_trained("voxel", profile, category, train=train)
     return VoxelSampler.from_checkpoint(folder, device=device, symmetry=symmetry, batch_size=batch_size)

@@ -46,7 +46,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .config import Profile
+from .config import Profile, override_profile
 from .errors import ReproError
 from .grid import SYMMETRY_AXIS
 from .io import atomic_path, atomic_save_npy, atomic_write_json
@@ -74,6 +74,8 @@ __all__ = [
     "VoxelSampler",
     "resolve_checkpoints",
     "check_outputs",
+    "SAMPLING_SECTIONS",
+    "check_sampling_settings",
     "write_samples",
 ]
 
@@ -81,7 +83,7 @@ SYMMETRY_MODES = ("average", "copy", "none")
 #: The test-time symmetry of :class:`Sampler` and of the evaluation's symmetry row.
 DEFAULT_SYMMETRY = "copy"
 INTERPOLATIONS = ("linear", "slerp")
-#: Stage names in pipeline order (``detail`` is None without an HFG, or for the voxel model).
+#: Stage names of S in pipeline order (``detail`` is None without an HFG, or for the voxel baseline).
 STAGES = ("raw", "low", "detail", "final")
 _ARRAYS = ("z", *STAGES)  # the array fields of :class:`Stages`
 
@@ -188,7 +190,8 @@ class Stages:
     low : (B, R, R, R) float32, ``lowpass(raw)`` (None for the voxel baseline).
     detail : (B, R, R, R) float32, the HFG's high frequencies ``H(low)`` (None without HFG).
     final : (B, R, R, R) float32, ``low + detail`` (``low`` without HFG, ``raw`` for voxels).
-    kind : ``"sdf"`` or ``"voxel"``: how :meth:`mesh` turns a field into a surface.
+    representation : ``"sdf"`` or ``"voxel"`` (:data:`paper_repro.kinds.REPRESENTATIONS`): how
+        :meth:`mesh` turns a field into a surface.
     symmetry : the mode applied to every stage (see the module docstring).
     truncation : world distance that the SDF value 1 stands for (``clip(sdf / t, -1, 1)``).
     """
@@ -198,9 +201,14 @@ class Stages:
     low: np.ndarray | None
     detail: np.ndarray | None
     final: np.ndarray
-    kind: str = "sdf"
+    representation: str = "sdf"
     symmetry: str = DEFAULT_SYMMETRY
     truncation: float = 0.25
+
+    @property
+    def kind(self) -> str:
+        """:attr:`representation`, under the name :mod:`paper_repro.render` still reads."""
+        return self.representation
 
     def __len__(self) -> int:
         return int(self.z.shape[0])
@@ -228,13 +236,13 @@ class Stages:
             raise ValueError(f"stage {stage!r} was not computed for these samples")
         if stage == "detail":
             raise ValueError("the detail stage is a residual, not a shape; mesh 'low' or 'final'")
-        if self.kind == "voxel":
+        if self.representation == "voxel":
             return voxels_to_mesh(field[i], **mesh_kwargs)
         return field_to_mesh(field[i], **mesh_kwargs)
 
     @staticmethod
     def concat(parts: Sequence[Stages]) -> Stages:
-        """Join batches computed in chunks (same kind and settings)."""
+        """Join batches computed in chunks (same representation and settings)."""
         return Stages._combine(parts, np.concatenate)
 
     @staticmethod
@@ -255,7 +263,7 @@ def _host(x: torch.Tensor | None) -> np.ndarray | None:
 class _LatentSampler:
     """Shared batching, seeding and latent-space walks; subclasses define :meth:`_forward`."""
 
-    kind = "sdf"
+    representation = "sdf"
 
     def __init__(self, profile: Profile, z_dim: int, *, device, symmetry: str, batch_size: int):
         check_choice("symmetry", symmetry, SYMMETRY_MODES)
@@ -299,7 +307,7 @@ class _LatentSampler:
                 parts.append(
                     Stages(
                         z=chunk.cpu().numpy(), raw=_host(out["raw"]), low=_host(out["low"]),
-                        detail=_host(out["detail"]), final=_host(final), kind=self.kind,
+                        detail=_host(out["detail"]), final=_host(final), representation=self.representation,
                         symmetry=self.symmetry, truncation=float(self.profile.data.truncation),
                     )
                 )
@@ -340,7 +348,7 @@ class Sampler(_LatentSampler):
     batch_size : latents per forward pass.
     """
 
-    kind = "sdf"
+    representation = "sdf"
 
     def __init__(self, lfg: nn.Module, hfg: nn.Module | None = None, *, profile: Profile, device="cpu",
                  symmetry: str = DEFAULT_SYMMETRY, batch_size: int = 8):
@@ -361,13 +369,16 @@ class Sampler(_LatentSampler):
 
     @classmethod
     def from_checkpoints(cls, lfg_path, hfg_path=None, *, device="cpu", symmetry: str = DEFAULT_SYMMETRY,
-                         batch_size: int = 8) -> Sampler:
+                         batch_size: int = 8, settings: dict | None = None) -> Sampler:
         """Load the generators with :func:`paper_repro.training.load_generator`.
 
         The low-pass comes from the HFG's profile (the split it was trained on); the LFG's
         and HFG's resolution, latent size and truncation must agree (else a
-        :class:`~paper_repro.training.CheckpointError`).
+        :class:`~paper_repro.training.CheckpointError`). ``settings`` are profile overrides
+        of :data:`SAMPLING_SECTIONS` applied on top (``{"spectral": {"cutoff": 6}}``, what
+        ``paper-repro sample --set`` passes).
         """
+        check_sampling_settings(settings or {}, cls.representation)
         lfg, lfg_profile, lfg_meta = load_generator(lfg_path, "lfg", device)
         hfg, profile = None, lfg_profile
         meta = {"lfg": lfg_meta}
@@ -378,6 +389,8 @@ class Sampler(_LatentSampler):
                 if a != b:
                     raise CheckpointError(f"LFG ({lfg_path}) and HFG ({hfg_path}) disagree on data.{what}: {a} vs {b}")
             profile = dataclasses.replace(lfg_profile, spectral=hfg_profile.spectral)
+        if settings:
+            profile = override_profile(profile, settings)
         sampler = cls(lfg, hfg, profile=profile, device=device, symmetry=symmetry, batch_size=batch_size)
         sampler.meta = meta
         return sampler
@@ -390,7 +403,7 @@ class VoxelSampler(_LatentSampler):
     :data:`DEFAULT_SYMMETRY` to compare like with like.
     """
 
-    kind = "voxel"
+    representation = "voxel"
 
     def __init__(self, generator: nn.Module, *, profile: Profile, device="cpu", symmetry: str = "none",
                  batch_size: int = 8):
@@ -415,18 +428,19 @@ class VoxelSampler(_LatentSampler):
 # --------------------------------------------------------------------------- writing results
 def resolve_checkpoints(category: str, *, profile: str = "cpu", checkpoint: str | os.PathLike | None = None,
                         lfg: str | os.PathLike | None = None, hfg: str | os.PathLike | None = None,
-                        model: str = "sdf", use_hfg: bool = True) -> dict[str, Path | None]:
+                        representation: str = "sdf", use_hfg: bool = True) -> dict[str, Path | None]:
     """Where each model of a run lives: ``{"lfg": ..., "hfg": ...}`` or ``{"voxel": ...}``.
 
     ``checkpoint`` is a category folder (``checkpoints/<profile>/<category>``, holding
     ``lfg/``, ``hfg/``, ``voxel/``); without it the shipped ``checkpoints/<profile>/<category>``
-    is used. ``lfg`` / ``hfg`` name a model's folder or file directly and win over both.
+    is used (``profile`` is the profile's name). ``lfg`` / ``hfg`` name a model's folder or
+    file directly and win over both; ``representation="voxel"`` asks for the voxel baseline.
 
     Raises :class:`~paper_repro.training.CheckpointNotFoundError` (a ``FileNotFoundError``)
     for a model that is not there.
     """
     root = Path(checkpoint) if checkpoint is not None else checkpoint_dir(profile, category, "lfg").parent
-    if model == "voxel":
+    if representation == "voxel":
         return {"voxel": Path(lfg) if lfg is not None else root / "voxel"}
     found = {"lfg": Path(lfg) if lfg is not None else root / "lfg", "hfg": None}
     if use_hfg:
@@ -436,6 +450,33 @@ def resolve_checkpoints(category: str, *, profile: str = "cpu", checkpoint: str 
             hint = " (or pass --no-hfg for LFG-only samples)" if kind == "hfg" else ""
             raise CheckpointNotFoundError(f"no {kind} checkpoint at {path}{hint}")
     return found
+
+
+#: Profile sections that may change at sampling time (:meth:`Sampler.from_checkpoints`): the
+#: low-pass between the LFG and the HFG. Every other setting is fixed by the checkpoints.
+SAMPLING_SECTIONS = ("spectral",)
+
+
+def check_sampling_settings(settings: dict, representation: str = "sdf") -> None:
+    """Refuse profile overrides that sampling cannot honour.
+
+    Parameters
+    ----------
+    settings : nested overrides, ``{"spectral": {"cutoff": 6}}``.
+    representation : ``"sdf"`` (LFG + HFG) or ``"voxel"`` (the baseline, which has no
+        sampling-time setting).
+
+    Raises
+    ------
+    SamplingError
+        naming the first setting that cannot change.
+    """
+    for section, values in settings.items():
+        for key in values:
+            if representation == "voxel" or section not in SAMPLING_SECTIONS:
+                raise SamplingError(f"--set {section}.{key}: sampling can change only "
+                                    f"{', '.join(s + '.*' for s in SAMPLING_SECTIONS)} of an LFG + HFG sampler; "
+                                    "the networks' settings are the checkpoints'")
 
 
 #: Stages that :func:`write_samples` can mesh (``detail`` is a residual, not a shape).
@@ -505,7 +546,7 @@ def write_samples(
         raise SamplingError("z is empty: nothing to sample")
     mesh_formats = [f for f in formats if f != "png"]
     mesh_kwargs = dict(mesh_kwargs or {})
-    if sampler.kind == "voxel":
+    if sampler.representation == "voxel":
         mesh_kwargs = {}  # cubes take no smoothing options
     out = Path(out_dir)
     empty: list[dict] = []
@@ -550,13 +591,13 @@ def write_samples(
                         seconds["render"] += time.perf_counter() - t0
                 bar.update(1)
     manifest = {
-        "kind": sampler.kind,
+        "kind": sampler.representation,
         "n": int(z.shape[0]),
         "symmetry": sampler.symmetry,
         "profile": sampler.profile.name,
         "resolution": sampler.profile.data.resolution,
         "truncation": sampler.profile.data.truncation,
-        "spectral": dataclasses.asdict(sampler.profile.spectral) if sampler.kind == "sdf" else None,
+        "spectral": dataclasses.asdict(sampler.profile.spectral) if sampler.representation == "sdf" else None,
         "stages": list(stages),
         "formats": list(formats),
         "view": view,

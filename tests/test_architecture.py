@@ -1,5 +1,5 @@
-"""Figs. 1 and 2: the stages :mod:`paper_repro.models.stages` records agree with the networks,
-and the diagrams of :mod:`paper_repro.figures.architecture` say what the stages say, without
+"""Figs. 1 and 2: the layers :mod:`paper_repro.models.layers` records agree with the networks,
+and the diagrams of :mod:`paper_repro.figures.architecture` say what the layers say, without
 labels running into each other.
 
 Every expectation is computed from the profile or from the module itself (its layers, or a
@@ -23,9 +23,9 @@ from paper_repro.config import load_profile
 from paper_repro.figures import hfg_architecture_figure, lfg_architecture_figure
 from paper_repro.models import (
     build_models,
-    network_stages,
+    network_layers,
     receptive_field,
-    record_stages,
+    record_layers,
     sample_z,
     shape_label,
     skip_connections,
@@ -36,10 +36,10 @@ PROFILES = ("smoke", "cpu", "paper")
 
 @lru_cache(maxsize=None)
 def recorded(kind: str, name: str):
-    """(profile, stages, (generator, discriminator)) of one model kind, recorded once per session;
-    the networks are a fresh pair of the same profile, to check the stages against."""
+    """(profile, layers, (generator, discriminator)) of one model kind, recorded once per session;
+    the networks are a fresh pair of the same profile, to check the layers against."""
     profile = load_profile(name)
-    return profile, network_stages(kind, profile), build_models(kind, profile)
+    return profile, network_layers(kind, profile), build_models(kind, profile)
 
 
 def layers_of(module: nn.Module) -> dict[str, nn.Module]:
@@ -68,9 +68,9 @@ class TwoBranches(nn.Module):
 
 def test_record_follows_concatenation_and_groups_ops():
     net = TwoBranches().train()
-    stages = record_stages(net, torch.zeros(2, 1, 8, 8, 8))
+    stages = record_layers(net, torch.zeros(2, 1, 8, 8, 8))
     assert [s.name for s in stages] == ["a.0", "b", "head.1"]
-    assert [s.layer for s in stages] == ["conv", "conv", "conv"]
+    assert [s.op for s in stages] == ["conv", "conv", "conv"]
     a, b, head = stages
     assert a.ops == ("conv 3³/1", "LReLU 0.1") and a.args == (0,) and a.sources == ()
     assert (b.kernel, b.stride, b.out_shape) == (3, 2, (3, 4, 4, 4))
@@ -96,12 +96,12 @@ def test_receptive_field_matches_the_gradient_of_one_output_cell():
     c = out.shape[-1] // 2
     out[0, 0, c, c, c].backward()
     seen = (x.grad[0, 0].abs().sum(dim=(1, 2)) != 0).sum().item()  # cells along x that reach the output cell
-    assert receptive_field(record_stages(chain, torch.zeros(1, 1, 48, 48, 48))) == seen
+    assert receptive_field(record_layers(chain, torch.zeros(1, 1, 48, 48, 48))) == seen
 
 
 def test_recording_leaves_the_global_rng_alone():
     state = torch.get_rng_state()
-    network_stages("hfg", load_profile("smoke"))
+    network_layers("hfg", load_profile("smoke"))
     assert torch.equal(torch.get_rng_state(), state), "a figure cell must not change what a later training draws"
 
 
@@ -117,9 +117,9 @@ def test_lfg_stages_agree_with_the_generator(name):
     profile, stages, (g, _) = recorded("lfg", name)
     st = stages["generator"]
     cfg = profile.lfg
-    ups = [s for s in st if s.layer == "up-conv"]
+    ups = [s for s in st if s.op == "up-conv"]
     assert len(ups) == len(cfg.channels)
-    assert st[0].layer == "linear" and st[0].in_shape == (cfg.z_dim,)
+    assert st[0].op == "linear" and st[0].in_shape == (cfg.z_dim,)
     assert st[0].out_shape == (cfg.channels[0], 4, 4, 4)
     with torch.no_grad():
         out = g.eval()(sample_z(1, cfg.z_dim, seed=0))
@@ -141,11 +141,11 @@ def test_lfg_stages_agree_with_the_generator(name):
 def test_lfg_discriminator_mirrors_the_generator(name):
     profile, stages, (_, d) = recorded("lfg", name)
     gen, dis = stages["generator"], stages["discriminator"]
-    convs = [s for s in dis if s.layer == "conv"]
+    convs = [s for s in dis if s.op == "conv"]
     assert [s.out_shape for s in convs] == [s.in_shape for s in reversed(gen[1:])]
     assert dis[0].in_shape == gen[-1].out_shape
     head = dis[-1]
-    assert head.layer == "linear" and head.out_shape == (layers_of(d)[head.name].out_features,) == (1,)
+    assert head.op == "linear" and head.out_shape == (layers_of(d)[head.name].out_features,) == (1,)
     assert head.in_shape == (layers_of(d)[head.name].in_features,)
 
 
@@ -162,8 +162,8 @@ def test_unet_stages_and_skips_agree_with_the_module(name):
     profile, stages, (g, _) = recorded("hfg", name)
     st = stages["generator"]
     depth = profile.hfg.depth
-    down = [k for k, s in enumerate(st) if s.layer == "conv"]
-    up = [k for k, s in enumerate(st) if s.layer == "up-conv"]
+    down = [k for k, s in enumerate(st) if s.op == "conv"]
+    up = [k for k, s in enumerate(st) if s.op == "up-conv"]
     assert len(down) == len(up) == depth
     layers = layers_of(g)
     for s in st:
@@ -245,7 +245,7 @@ def test_hfg_figure_labels_levels_skips_and_patches(figures, name):
     words = "\n".join(all_text)
     g, d = stages["generator"], stages["discriminator"]
     for st in g:
-        if st.layer == "conv":
+        if st.op == "conv":
             assert shape_label(st.out_shape) in words
         else:
             assert shape_label(st.in_shape) in words, "a decoder level is labelled with what it concatenates"

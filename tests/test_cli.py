@@ -71,3 +71,38 @@ def test_a_bug_is_not_hidden(failing):
 def test_module_entry_point():
     proc = subprocess.run([sys.executable, "-m", "paper_repro", "--help"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and "evaluate" in proc.stdout
+
+
+@pytest.mark.parametrize("argv, target", [
+    (["data", "--category", "chair"], ("paper_repro.data.build", "build_dataset")),
+    (["train", "lfg", "--category", "chair", "--monitor", "0"], ("paper_repro.training", "train")),
+    (["evaluate", "--categories", "chair"], ("paper_repro.evaluation", "evaluate")),
+])
+def test_set_reaches_the_library_in_the_one_profile(argv, target, monkeypatch, capsys):
+    """``--set`` is applied once, at the command line, and the library gets that Profile."""
+    import importlib
+
+    from paper_repro.config import Profile
+
+    seen = []
+
+    def fake(*args, **kwargs):
+        seen.append([a for a in (*args, *kwargs.values()) if isinstance(a, (Profile, int))])
+        raise ReproError("stopped here")
+
+    monkeypatch.setattr(importlib.import_module(target[0]), target[1], fake)
+    assert cli.main([*argv, "--profile", "smoke", "--set", "data.resolution=32", "--set", "lfg.channels=[8, 8, 8]",
+                     "--set", "voxel.channels=[8, 8, 8]"]) == 2
+    assert "stopped here" in capsys.readouterr().err
+    found = seen[0]
+    profiles = [a for a in found if isinstance(a, Profile)]
+    if argv[0] == "data":  # the data command hands the data section on, setting by setting
+        assert 32 in found
+    else:
+        assert profiles and profiles[0].name == "smoke" and profiles[0].data.resolution == 32
+
+
+def test_a_bad_set_is_one_line(capsys):
+    assert cli.main(["data", "--profile", "smoke", "--set", "data.nope=1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "data.nope" in err[0]

@@ -15,6 +15,7 @@ import pytest
 
 from conftest import sphere_sdf
 from paper_repro import cli
+from paper_repro.config import load_profile
 from paper_repro.data import ensure_dataset, load_split
 from paper_repro.evaluation import (
     METRICS,
@@ -35,6 +36,8 @@ KEYS = [m.key for m in METRICS]
 TRUNCATION = 0.25
 
 
+SMOKE = load_profile("smoke")
+
 @pytest.fixture(scope="module")
 def scratch(tmp_path_factory):
     root = tmp_path_factory.mktemp("evaluate")
@@ -48,7 +51,7 @@ def scratch(tmp_path_factory):
 @pytest.fixture(scope="module")
 def smoke_run(scratch):
     """One end-to-end evaluation of the car class (2 test shapes at smoke; 6 samples per row)."""
-    return evaluate("smoke", ["car"], n=6, points=256, n_boot=50, progress=False)
+    return evaluate(SMOKE, ["car"], n=6, points=256, n_boot=50, progress=False)
 
 
 def assert_interval(ci):
@@ -67,13 +70,13 @@ def sphere_fields(n: int, radius: float = 0.3, r: int = 16) -> np.ndarray:
 def core(scratch):
     """Hand-made rows against six real chairs: six other chairs (also the training set of the
     novelty column), one sphere six times, half of them without surface, and the spheres as voxels."""
-    fields = np.asarray(load_split(ensure_dataset("smoke", ["chair"], progress=False), "chair", "all"))
+    fields = np.asarray(load_split(ensure_dataset(SMOKE, ["chair"], progress=False), "chair", "all"))
     reference, train = fields[:6], fields[6:12]
     spheres = sphere_fields(6)
     empty = spheres.copy()
     empty[:3] = -1.0  # all outside: no surface
     rows = [RowSamples("train split", scale_sdf(train, TRUNCATION)), RowSamples("bad", spheres),
-            RowSamples("half empty", empty), RowSamples("voxels", (spheres > 0).astype(np.float32), kind="voxel")]
+            RowSamples("half empty", empty), RowSamples("voxels", (spheres > 0).astype(np.float32), representation="voxel")]
     return evaluate_rows(rows, reference, truncation=TRUNCATION, cutoff=2, points=256, n_boot=100,
                          train_fields=train, progress=False)
 
@@ -133,7 +136,7 @@ def test_whole_shape_and_novelty_columns(core):
 
 
 def test_evaluate_rows_without_training_shapes_has_no_novelty(scratch):
-    fields = np.asarray(load_split(ensure_dataset("smoke", ["chair"], progress=False), "chair", "all"))
+    fields = np.asarray(load_split(ensure_dataset(SMOKE, ["chair"], progress=False), "chair", "all"))
     out = evaluate_rows([RowSamples("spheres", sphere_fields(3))], fields[:3], truncation=TRUNCATION, cutoff=2,
                         points=64, n_boot=20, progress=False)
     assert out["reference"]["metrics"]["nearest_train_cd"] is None and out["reference"]["n_train"] == 0
@@ -202,7 +205,7 @@ def test_symmetry_row_is_the_symmetric_sampler(smoke_run):
 def test_load_or_evaluate_reuses_a_matching_result(smoke_run):
     path = results_path("smoke")
     stamp = path.stat().st_mtime_ns
-    again = load_or_evaluate("smoke", ["car"], n=6, points=256, n_boot=50, progress=False)
+    again = load_or_evaluate(SMOKE, ["car"], n=6, points=256, n_boot=50, progress=False)
     assert path.stat().st_mtime_ns == stamp, "same settings, same checkpoints: nothing recomputed"
     assert again == json.loads(path.read_text())
 
@@ -216,10 +219,10 @@ def test_load_or_evaluate_recomputes_a_result_with_other_columns(smoke_run, tmp_
     path = results_path("smoke", tmp_path)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps(stored))
-    assert load_or_evaluate("smoke", ["car"], **kwargs) == stored
+    assert load_or_evaluate(SMOKE, ["car"], **kwargs) == stored
     stored["metrics"] = stored["metrics"][:-1]  # written before a column was added
     path.write_text(json.dumps(stored))
-    assert load_or_evaluate("smoke", ["car"], **kwargs) == "recomputed"
+    assert load_or_evaluate(SMOKE, ["car"], **kwargs) == "recomputed"
 
 
 def test_cli_exit_codes(smoke_run, scratch, capsys):

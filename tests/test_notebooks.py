@@ -19,6 +19,7 @@ import pytest
 from PIL import Image
 
 from paper_repro import pretrained
+from paper_repro.config import load_profile
 from paper_repro.paths import WEIGHTS_NAME
 from paper_repro.figures import EXPECTED_FIGURES
 from paper_repro.notebooks import list_notebooks, run_notebooks
@@ -91,27 +92,27 @@ def test_ensure_trained_prefers_the_shipped_checkpoint(tmp_path, monkeypatch):
     (shipped / WEIGHTS_NAME).write_bytes(b"")
     monkeypatch.setattr(pretrained, "checkpoint_dir", lambda p, c, k: tmp_path / "checkpoints" / p / c / k)
     monkeypatch.setenv("PAPER_REPRO_BUILD", str(tmp_path / "build"))
-    assert pretrained.ensure_trained("lfg", "cpu", "chair") == shipped
+    assert pretrained.ensure_trained("lfg", load_profile("cpu"), "chair") == shipped
     assert pretrained.shipped_dir("cpu", "table", "lfg") is None
     expected = tmp_path / "build" / "runs" / "cpu" / "chair" / "lfg"
     assert pretrained.run_dir("cpu", "chair", "lfg") == expected.resolve()
     with pytest.raises(ValueError):
-        pretrained.ensure_trained("gan", "cpu", "chair")
+        pretrained.ensure_trained("gan", load_profile("cpu"), "chair")
     with pytest.raises(ValueError):
-        pretrained.ensure_trained("lfg", "cpu", "sofa")
+        pretrained.ensure_trained("lfg", load_profile("cpu"), "sofa")
 
 
 @pytest.mark.slow
 def test_ensure_trained_trains_smoke_once_then_reuses(tmp_path, monkeypatch):
     monkeypatch.setenv("PAPER_REPRO_DATA", str(tmp_path / "data"))
     monkeypatch.setenv("PAPER_REPRO_BUILD", str(tmp_path / "build"))
-    folder = pretrained.ensure_trained("voxel", "smoke", "car", progress=False)
+    folder = pretrained.ensure_trained("voxel", load_profile("smoke"), "car", progress=False)
     assert folder == pretrained.run_dir("smoke", "car", "voxel") and (folder / WEIGHTS_NAME).is_file()
     assert (folder / "log.csv").is_file()
     stamp = (folder / WEIGHTS_NAME).stat().st_mtime_ns
-    assert pretrained.ensure_trained("voxel", "smoke", "car", train=True, progress=False) == folder
+    assert pretrained.ensure_trained("voxel", load_profile("smoke"), "car", train=True, progress=False) == folder
     assert (folder / WEIGHTS_NAME).stat().st_mtime_ns == stamp, "a finished run is reused, not retrained"
-    sampler = pretrained.voxel_sampler_for("smoke", "car")
+    sampler = pretrained.voxel_sampler_for(load_profile("smoke"), "car")
     assert sampler.sample(2, seed=0).final.shape == (2, 16, 16, 16)
 
 

@@ -24,9 +24,9 @@ from paper_repro.paths import (
     checkpoint_dir,
     run_dir,
 )
+from paper_repro.kinds import KINDS
 from paper_repro.training import (
     FORMAT_VERSION,
-    KINDS,
     WEIGHTS_FORMAT,
     RunExistsError,
     load_checkpoint,
@@ -49,10 +49,6 @@ def log_steps(path) -> list[int]:
 
 
 # --------------------------------------------------------------------------- shipped checkpoints
-def test_kinds_are_the_trainable_models():
-    assert pretrained.KINDS == tuple(KINDS) == ("lfg", "hfg", "voxel")
-
-
 @pytest.mark.parametrize("category, kind", SHIPPED)
 def test_shipped_generator_loads_weights_only_with_its_provenance(category, kind):
     folder = pretrained.shipped_dir("cpu", category, kind)
@@ -126,7 +122,7 @@ def voxel_run(scratch):
 def test_ensure_trained_resumes_an_unfinished_run(voxel_run):
     train("voxel", "smoke", "chair", voxel_run, steps=2, progress=False)  # stopped halfway
     first_rows = (voxel_run / LOG_NAME).read_text().splitlines()
-    assert pretrained.ensure_trained("voxel", "smoke", "chair", progress=False) == voxel_run
+    assert pretrained.ensure_trained("voxel", load_profile("smoke"), "chair", progress=False) == voxel_run
     assert load_checkpoint(voxel_run / CHECKPOINT_NAME)["step"] == load_profile("smoke").train.steps == 4
     rows = (voxel_run / LOG_NAME).read_text().splitlines()
     assert rows[: len(first_rows)] == first_rows and log_steps(voxel_run / LOG_NAME) == [1, 2, 3, 4]
@@ -136,7 +132,7 @@ def test_ensure_trained_resumes_an_unfinished_run(voxel_run):
 def test_ensure_trained_restarts_a_run_killed_before_its_first_checkpoint(voxel_run):
     voxel_run.mkdir(parents=True)
     (voxel_run / LOG_NAME).write_text("step,loss_d\n1,9\n")
-    pretrained.ensure_trained("voxel", "smoke", "chair", progress=False)
+    pretrained.ensure_trained("voxel", load_profile("smoke"), "chair", progress=False)
     assert log_steps(voxel_run / LOG_NAME) == [1, 2, 3, 4]
     assert load_checkpoint(voxel_run / CHECKPOINT_NAME)["step"] == 4
 
@@ -146,12 +142,12 @@ def test_ensure_trained_never_replaces_weights_put_there_by_hand(voxel_run):
     shutil.copy(checkpoint_dir("cpu", "chair", "voxel") / WEIGHTS_NAME, voxel_run / WEIGHTS_NAME)
     before = (voxel_run / WEIGHTS_NAME).read_bytes()
     with pytest.raises(RunExistsError, match="holds a run"):
-        pretrained.ensure_trained("voxel", "smoke", "chair", progress=False)
+        pretrained.ensure_trained("voxel", load_profile("smoke"), "chair", progress=False)
     assert (voxel_run / WEIGHTS_NAME).read_bytes() == before
 
 
 def test_sampler_for_trains_the_smoke_lfg_and_hfg(scratch):
-    sampler = pretrained.sampler_for("smoke", "chair")
+    sampler = pretrained.sampler_for(load_profile("smoke"), "chair")
     assert sampler.meta["lfg"]["step"] == sampler.meta["hfg"]["step"] == 4
     assert sampler.meta["lfg"]["path"].startswith(str(scratch / "build"))
     stages = sampler.sample(2, seed=0)

@@ -169,12 +169,12 @@ def test_real_smoke_generators_and_voxel_baseline():
     assert st.final.shape == (3, RES, RES, RES) and np.isfinite(st.final).all()
     vox, _ = build_models("voxel", SMOKE)
     occ = VoxelSampler(vox, profile=SMOKE).sample(2, seed=0)
-    assert occ.kind == "voxel" and occ.low is None and occ.final.shape == (2, RES, RES, RES)
+    assert occ.representation == "voxel" and occ.low is None and occ.final.shape == (2, RES, RES, RES)
     assert 0 <= occ.final.min() and occ.final.max() <= 1
     filled = np.zeros((RES,) * 3, np.float32)
     filled[3:6, 3:9, 4:7] = 0.9
     cubes = Stages(z=np.zeros((1, ZDIM), np.float32), raw=filled[None], low=None, detail=None,
-                   final=filled[None], kind="voxel").mesh(0)
+                   final=filled[None], representation="voxel").mesh(0)
     assert cubes.volume == pytest.approx(3 * 6 * 3 / RES**3)
 
 
@@ -227,6 +227,21 @@ def test_command_line(category_dir, tmp_path):
     assert cli_main(["sample", "--model", "voxel", "--checkpoint", str(category_dir), "--n", "2",
                      "--out", str(voxel_out), "--formats", "obj", "--quiet", "--device", "cpu"]) == 0
     assert json.loads((voxel_out / "samples.json").read_text())["symmetry"] == "none"
+
+
+def test_command_line_set_changes_the_low_pass_only(category_dir, tmp_path, capsys):
+    out = tmp_path / "cut"
+    base = ["sample", "--category", "chair", "--checkpoint", str(category_dir), "--n", "1", "--formats", "obj",
+            "--quiet", "--device", "cpu"]
+    assert cli_main([*base, "--out", str(out), "--set", "spectral.cutoff=3"]) == 0
+    manifest = json.loads((out / "samples.json").read_text())
+    assert manifest["spectral"]["cutoff"] == 3 != SMOKE.spectral.cutoff
+    capsys.readouterr()
+    for refused, extra in ((tmp_path / "z", ["--set", "lfg.z_dim=8"]),
+                           (tmp_path / "v", ["--representation", "voxel", "--set", "spectral.cutoff=2"])):
+        assert cli_main([*base, "--out", str(refused), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--set" in err[0] and not refused.exists()
 
 
 def test_cli_spells_the_settings_of_the_library():

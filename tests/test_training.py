@@ -29,7 +29,7 @@ from paper_repro.config import ConfigError, load_profile, profile_to_dict
 from paper_repro.models import build_models
 from paper_repro.paths import REPO_ROOT
 from paper_repro.training import (
-    KINDS,
+    KIND_SPECS,
     SkipRule,
     TrainData,
     Trainer,
@@ -109,8 +109,8 @@ def test_voxel_baseline_trains_with_wu_et_al_settings():
     0.5); the LFG and HFG keep ``train``'s; a YAML ``voxel_train`` key overrides one setting."""
     for kind, (lr_g, lr_d) in {"voxel": (2.5e-3, 1e-5), "lfg": (SMOKE.train.lr_g, SMOKE.train.lr_d)}.items():
         g, d = build_models(kind, SMOKE)
-        data = KINDS[kind].make_data(random_spheres(4, SMOKE.data.resolution), SMOKE)
-        trainer = Trainer(KINDS[kind], g, d, data, SMOKE, seed=0)
+        data = KIND_SPECS[kind].make_data(random_spheres(4, SMOKE.data.resolution), SMOKE)
+        trainer = Trainer(KIND_SPECS[kind], g, d, data, SMOKE, seed=0)
         assert trainer.opt_g.param_groups[0]["lr"] == lr_g and trainer.opt_d.param_groups[0]["lr"] == lr_d
         assert trainer.opt_d.param_groups[0]["betas"][0] == 0.5
     tuned = load_profile("smoke", voxel_train={"batch_size": 6, "instance_noise": 0.1})
@@ -135,8 +135,8 @@ def test_instance_noise_reaches_the_discriminator_and_decays(fields):
             return x.flatten(1).mean(1) * self.w + self.w
 
     profile = dataclasses.replace(NOISY, train=dataclasses.replace(NOISY.train, steps=2, batch_size=2))
-    data = KINDS["voxel"].make_data(fields, profile)
-    trainer = Trainer(KINDS["voxel"], TinyG(profile.voxel.z_dim, profile.data.resolution), Recorder(), data,
+    data = KIND_SPECS["voxel"].make_data(fields, profile)
+    trainer = Trainer(KIND_SPECS["voxel"], TinyG(profile.voxel.z_dim, profile.data.resolution), Recorder(), data,
                       profile, seed=0)
     trainer.train_step()
     reals = [x for x in seen if set(x.unique().tolist()) <= {0.0, 1.0}]
@@ -207,7 +207,7 @@ def test_discriminator_step_skipped_exactly_after_accurate_batches():
     r = profile.data.resolution
     d = ScheduledD(right)
     data = TrainData(real=torch.ones(8, 1, r, r, r))
-    trainer = Trainer(KINDS["lfg"], TinyG(profile.lfg.z_dim, r), d, data, profile, seed=0)
+    trainer = Trainer(KIND_SPECS["lfg"], TinyG(profile.lfg.z_dim, r), d, data, profile, seed=0)
     for i, skip in enumerate(expected_skip):
         d.i = i
         before = d.w.detach().clone()
@@ -219,13 +219,13 @@ def test_discriminator_step_skipped_exactly_after_accurate_batches():
 
 
 # --------------------------------------------------------------------------- one step per model
-@pytest.mark.parametrize("kind", list(KINDS))
+@pytest.mark.parametrize("kind", list(KIND_SPECS))
 def test_one_step_of_each_model_is_finite_and_moves_weights(kind, fields):
     torch.manual_seed(0)
     g, d = build_models(kind, SMOKE)
     g0 = [p.detach().clone() for p in g.parameters()]
     d0 = [p.detach().clone() for p in d.parameters()]
-    spec = KINDS[kind]
+    spec = KIND_SPECS[kind]
     trainer = Trainer(spec, g, d, spec.make_data(fields, SMOKE), SMOKE, seed=0)
     stats = trainer.train_step()
     assert stats.finite and stats.step == 1 and not stats.d_skipped
@@ -237,13 +237,13 @@ def test_one_step_of_each_model_is_finite_and_moves_weights(kind, fields):
 
 def test_training_data_per_kind(fields):
     r = SMOKE.data.resolution
-    lfg = KINDS["lfg"].make_data(fields, SMOKE)
+    lfg = KIND_SPECS["lfg"].make_data(fields, SMOKE)
     assert lfg.cond is None and lfg.real.shape == (10, 1, r, r, r)
     assert lfg.real.min() >= -1 and lfg.real.max() <= 1
-    vox = KINDS["voxel"].make_data(fields, SMOKE)
+    vox = KIND_SPECS["voxel"].make_data(fields, SMOKE)
     assert set(vox.real.unique().tolist()) == {0.0, 1.0}
     assert torch.equal(vox.real, (torch.from_numpy(fields) > 0).float().unsqueeze(1))
-    hfg = KINDS["hfg"].make_data(fields, SMOKE)
+    hfg = KIND_SPECS["hfg"].make_data(fields, SMOKE)
     torch.testing.assert_close(hfg.cond + hfg.real, lfg.real, atol=1e-5, rtol=0)  # low + high = scaled SDF
 
 
@@ -254,7 +254,7 @@ def test_hfg_generator_gets_adversarial_gradient(fields):
     torch.manual_seed(0)
     g, d = build_models("hfg", profile)
     g0 = [p.detach().clone() for p in g.parameters()]
-    trainer = Trainer(KINDS["hfg"], g, d, KINDS["hfg"].make_data(fields, profile), profile, seed=0)
+    trainer = Trainer(KIND_SPECS["hfg"], g, d, KIND_SPECS["hfg"].make_data(fields, profile), profile, seed=0)
     stats = trainer.train_step()
     assert stats.loss_l1 > 0 and stats.loss_g < 5  # logged, but weighted 0
     assert any(not torch.equal(a, b) for a, b in zip(g0, g.parameters()))
@@ -452,8 +452,3 @@ def test_resolve_device():
         with pytest.raises(DeviceError, match="CUDA device"):
             resolve_device(f"cuda:{torch.cuda.device_count()}")
 
-
-def test_cli_spells_the_kinds_of_the_library():
-    from paper_repro.cli import train as train_cli
-
-    assert train_cli.KINDS == tuple(KINDS)

@@ -1,4 +1,6 @@
-"""Argument types shared by several commands (argparse ``type=`` callables)."""
+"""Argument types and options shared by several commands (argparse ``type=`` callables, and
+the ``--profile`` / ``--set`` pair that :func:`resolve_profile` turns into one
+:class:`~paper_repro.config.Profile`)."""
 
 from __future__ import annotations
 
@@ -8,23 +10,32 @@ import yaml
 
 from ..config import CATEGORIES, ConfigError, check_category
 
-__all__ = ["CLASS_HELP", "class_name", "class_list", "non_negative_int", "setting", "settings_overrides"]
+__all__ = [
+    "CATEGORY_HELP",
+    "category_name",
+    "category_list",
+    "non_negative_int",
+    "setting",
+    "settings_overrides",
+    "add_profile_arguments",
+    "resolve_profile",
+]
 
-CLASS_HELP = (f"shape class: {', '.join(CATEGORIES)}, or the name of a class built from your own meshes "
-              "(`paper-repro data --source meshes`)")
+CATEGORY_HELP = (f"shape category: {', '.join(CATEGORIES)}, or the name of a category built from your own meshes "
+                 "(`paper-repro data --source meshes`)")
 
 
-def class_name(text: str) -> str:
-    """One class name (:func:`paper_repro.config.check_category`), as an argparse type."""
+def category_name(text: str) -> str:
+    """One category name (:func:`paper_repro.config.check_category`), as an argparse type."""
     try:
         return check_category(text)
     except ConfigError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def class_list(text: str) -> list[str]:
-    """Comma-separated class names, as an argparse type."""
-    names = [class_name(t.strip()) for t in text.split(",") if t.strip()]
+def category_list(text: str) -> list[str]:
+    """Comma-separated category names, as an argparse type."""
+    names = [category_name(t.strip()) for t in text.split(",") if t.strip()]
     if not names:
         raise argparse.ArgumentTypeError("expected at least one class name")
     return names
@@ -60,3 +71,19 @@ def settings_overrides(settings: list[tuple[list[str], object]] | None) -> dict[
     for (section, key), value in settings or ():
         out.setdefault(section, {})[key] = value
     return out
+
+
+def add_profile_arguments(parser: argparse.ArgumentParser, *, default: str | None, help: str, set_help: str,
+                          example: str = "data.truncation=0.125") -> None:
+    """``--profile NAME_OR_YAML`` and the repeatable ``--set SECTION.KEY=VALUE`` of a command."""
+    parser.add_argument("--profile", default=default, help=help)
+    parser.add_argument("--set", dest="settings", type=setting, action="append", metavar="SECTION.KEY=VALUE",
+                        help=f"override one profile setting, e.g. --set {example} (repeatable; {set_help})")
+
+
+def resolve_profile(args: argparse.Namespace, default: str | None = None):
+    """The one :class:`~paper_repro.config.Profile` of a command: ``--profile`` (or ``default``
+    when it was not given) with every ``--set`` applied. The library receives this object."""
+    from ..config import load_profile
+
+    return load_profile(args.profile or default, **settings_overrides(args.settings))

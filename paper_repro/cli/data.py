@@ -6,7 +6,8 @@ at the profile's resolution and count) and says so. Examples::
     paper-repro data                                   # the cpu profile's dataset
     paper-repro data --profile paper                   # 64^3, 2048 shapes per class
     paper-repro data --source shapenet --shapenet-root ~/ShapeNetCore.v2 --resolution 64
-    paper-repro data --source meshes --meshes ~/my_chairs --class my_chairs --resolution 32
+    paper-repro data --source meshes --meshes ~/my_chairs --category my_chairs --resolution 32
+    paper-repro data --profile cpu --set data.count=64   # any profile setting, changed once
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .args import class_list, class_name
+from .args import add_profile_arguments, category_list, category_name, resolve_profile
 
 HELP = "build an SDF dataset from procedural shapes, ShapeNet or a folder of your own meshes"
 
@@ -24,15 +25,16 @@ DEFAULT_PROFILE = "cpu"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--profile", default=None,
-                        help=f"take defaults (resolution, count, padding, seed, split) from a profile: smoke, cpu, "
-                             f"paper or a YAML path (default: {DEFAULT_PROFILE})")
+    add_profile_arguments(parser, default=None,
+                          help=f"take defaults (resolution, count, padding, seed, split) from a profile: smoke, cpu, "
+                               f"paper or a YAML path (default: {DEFAULT_PROFILE})",
+                          set_help="the data section gives the defaults above")
     parser.add_argument("--source", choices=("procedural", "shapenet", "meshes"), default=None,
                         help="shape source (default: the profile's, procedural)")
-    parser.add_argument("--classes", type=class_list, default=None,
-                        help="comma-separated classes (default: chair,table,car; --source meshes: --class)")
-    parser.add_argument("--class", dest="category", type=class_name, default=None,
-                        help="one class (with --source meshes: the name you give your class)")
+    parser.add_argument("--categories", "--classes", dest="categories", type=category_list, default=None,
+                        help="comma-separated categories (default: chair,table,car; --source meshes: --category)")
+    parser.add_argument("--category", "--class", dest="category", type=category_name, default=None,
+                        help="one category (with --source meshes: the name you give your category)")
     parser.add_argument("--meshes", type=Path, default=None,
                         help="--source meshes: folder searched recursively for mesh files (read by content)")
     parser.add_argument("--shapenet-root", type=Path, default=None,
@@ -61,16 +63,16 @@ def run(args: argparse.Namespace) -> int:
     1 when shapes are left to do (a killed worker, a full disk: rerun to resume) or none was
     built; 2 for bad arguments (raised as errors, printed by :mod:`paper_repro.cli`)."""
     from .. import paths
-    from ..config import CATEGORIES, load_profile
+    from ..config import CATEGORIES
     from ..data.build import DatasetError, build_dataset
 
-    profile_name = args.profile or DEFAULT_PROFILE
-    data = load_profile(profile_name).data
+    profile = resolve_profile(args, DEFAULT_PROFILE)
+    profile_name, data = profile.name, profile.data
     source = args.source or data.source
-    if args.category and args.classes:
+    if args.category and args.categories:
         raise DatasetError("give --class or --classes, not both")
     classes = ([args.category] if args.category else
-               args.classes if args.classes else
+               args.categories if args.categories else
                [] if source == "meshes" else list(CATEGORIES))
     if source == "meshes" and not classes:
         raise DatasetError("--source meshes needs --class NAME (the name of your class)")

@@ -1,5 +1,5 @@
-"""``paper-repro evaluate --profile cpu --out results/ [--classes ...] [--n N] [--seed S] [--boot B]``:
-the ablation table (:func:`paper_repro.evaluation.evaluate`)."""
+"""``paper-repro evaluate --profile cpu --out results/ [--categories ...] [--n N] [--seed S] [--boot B]
+[--set SECTION.KEY=VALUE]``: the ablation table (:func:`paper_repro.evaluation.evaluate`)."""
 
 from __future__ import annotations
 
@@ -7,16 +7,20 @@ import argparse
 import sys
 from pathlib import Path
 
+from .args import add_profile_arguments, resolve_profile
+
 HELP = "metrics and the ablation table"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..config import CATEGORIES
 
-    parser.add_argument("--profile", default="cpu", help="profile of the data and models (default: cpu)")
+    add_profile_arguments(parser, default="cpu", help="profile of the data and models (default: cpu)",
+                          set_help="recorded in evaluation.json; models trained for the evaluation train with it")
     parser.add_argument("--out", type=Path, default=None,
                         help="output root; files go to OUT/<profile>/ (default: results/, smoke: build/results/)")
-    parser.add_argument("--classes", default=",".join(CATEGORIES), help="comma-separated classes (default: all)")
+    parser.add_argument("--categories", "--classes", dest="categories", default=",".join(CATEGORIES),
+                        help="comma-separated categories (default: all)")
     parser.add_argument("--n", type=int, default=None, help="samples per row (default: the test split's size)")
     parser.add_argument("--seed", type=int, default=0, help="seed of latents, points and bootstrap (default 0)")
     parser.add_argument("--boot", type=int, default=1000, help="bootstrap replicates (default 1000)")
@@ -31,9 +35,10 @@ def run(args: argparse.Namespace) -> int:
     :class:`~paper_repro.evaluation.EvaluationError` (exit 2 in :mod:`paper_repro.cli`)."""
     from ..evaluation import evaluate
 
-    classes = [c.strip() for c in args.classes.split(",") if c.strip()]
+    categories = [c.strip() for c in args.categories.split(",") if c.strip()]
+    profile = resolve_profile(args)
     try:
-        results = evaluate(args.profile, classes, n=args.n, points=args.points, seed=args.seed, n_boot=args.boot,
+        results = evaluate(profile, categories, n=args.n, points=args.points, seed=args.seed, n_boot=args.boot,
                            device=args.device, out_dir=args.out, train=args.train, progress=not args.no_progress)
     except FileNotFoundError as exc:  # a missing input file is the user's to fix: exit 2, as always
         print(f"paper-repro evaluate: error: {exc}", file=sys.stderr)

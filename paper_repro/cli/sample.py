@@ -1,10 +1,12 @@
-"""``paper-repro sample --class chair [--checkpoint DIR] --n 16 --out DIR ...``.
+"""``paper-repro sample --category chair [--checkpoint DIR] --n 16 --out DIR ...``.
 
 A thin wrapper over :class:`paper_repro.sampling.Sampler` (or ``VoxelSampler``) and
 :func:`paper_repro.sampling.write_samples`. Every argument is checked before a checkpoint is
 loaded or a file written (counts, image size, view, formats, ``--out``, ``--device``); a
 missing, truncated or wrong checkpoint is a one-line error (exit status 2, see
-:mod:`paper_repro.cli`), and no partial output is left.
+:mod:`paper_repro.cli`), and no partial output is left. ``--set spectral.KEY=VALUE`` changes
+the low-pass between the LFG and the HFG (the only sampling-time setting; the networks' own
+settings are the checkpoints').
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ import argparse
 from pathlib import Path
 from typing import Callable, Sequence
 
-from .args import CLASS_HELP, class_name
+from ..kinds import REPRESENTATIONS
+from .args import CATEGORY_HELP, add_profile_arguments, category_name, resolve_profile, settings_overrides
 
 HELP = "sample shapes from trained models: fields, meshes, PNGs"
 
@@ -37,13 +40,16 @@ def _csv(choices: Sequence[str]) -> Callable[[str], list[str]]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``paper-repro sample``."""
-    parser.add_argument("--class", dest="category", type=class_name, default="chair", help=CLASS_HELP)
-    parser.add_argument("--model", choices=("sdf", "voxel"), default="sdf",
-                        help="our LFG+HFG (sdf) or the voxel 3D-GAN baseline")
-    parser.add_argument("--profile", default="cpu",
-                        help="whose shipped checkpoints to use when --checkpoint is not given (default: cpu)")
+    parser.add_argument("--category", "--class", dest="category", type=category_name, default="chair",
+                        help=CATEGORY_HELP)
+    parser.add_argument("--representation", "--model", dest="representation", choices=REPRESENTATIONS,
+                        default="sdf", help="our LFG+HFG (sdf) or the voxel 3D-GAN baseline")
+    add_profile_arguments(parser, default="cpu",
+                          help="whose shipped checkpoints to use when --checkpoint is not given (default: cpu)",
+                          set_help="sampling changes only spectral.cutoff and spectral.mask, the low-pass "
+                                   "between LFG and HFG", example="spectral.cutoff=6")
     parser.add_argument("--checkpoint", type=Path, help="category folder holding lfg/, hfg/ (and voxel/)")
-    parser.add_argument("--lfg", type=Path, help="LFG (or, with --model voxel, baseline) run folder or file")
+    parser.add_argument("--lfg", type=Path, help="LFG (or, with --representation voxel, baseline) run folder or file")
     parser.add_argument("--hfg", type=Path, help="HFG run folder or file")
     parser.add_argument("--no-hfg", action="store_true", help="LFG only: final = lowpass(LFG(z))")
     parser.add_argument("--n", type=int, default=16, help="number of shapes")
@@ -53,7 +59,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--symmetry", choices=SYMMETRY_MODES, default=None,
                         help=f"mirror symmetry about x = 0 (default: {DEFAULT_SYMMETRY}, the original code's copy of "
                              "the x < 0 half; none for the voxel baseline)")
-    parser.add_argument("--out", type=Path, help="output folder (default build/samples/<profile>/<class>/<model>)")
+    parser.add_argument("--out", type=Path,
+                        help="output folder (default build/samples/<profile>/<category>/<representation>)")
     parser.add_argument("--save-fields", action="store_true", help="also write every stage's field as .npy")
     parser.add_argument("--formats", type=_csv(("png", *MESH_FORMATS)), default=["obj", "png"],
                         help="comma-separated: png and mesh formats obj, ply, stl, glb (default obj,png)")
@@ -77,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
         VoxelSampler,
         check_at_least,
         check_outputs,
+        check_sampling_settings,
         resolve_checkpoints,
         write_samples,
     )
@@ -87,17 +95,21 @@ def run(args: argparse.Namespace) -> int:
         check_at_least(flag, value, least)
     size = (args.size, args.size)
     check_outputs(args.formats, args.stages, args.view, size)
-    out = args.out or samples_dir(args.profile, args.category, args.model)
+    profile = resolve_profile(args)
+    settings = settings_overrides(args.settings)
+    check_sampling_settings(settings, args.representation)
+    out = args.out or samples_dir(profile.name, args.category, args.representation)
     check_writable(out, "--out")
     device = resolve_device(args.device)
-    paths = resolve_checkpoints(args.category, profile=args.profile, checkpoint=args.checkpoint, lfg=args.lfg,
-                                hfg=args.hfg, model=args.model, use_hfg=not args.no_hfg)
-    if args.model == "voxel":
+    paths = resolve_checkpoints(args.category, profile=profile.name, checkpoint=args.checkpoint, lfg=args.lfg,
+                                hfg=args.hfg, representation=args.representation, use_hfg=not args.no_hfg)
+    if args.representation == "voxel":
         sampler = VoxelSampler.from_checkpoint(paths["voxel"], device=device, symmetry=args.symmetry or "none",
                                                batch_size=args.batch_size)
     else:
         sampler = Sampler.from_checkpoints(paths["lfg"], paths["hfg"], device=device,
-                                           symmetry=args.symmetry or DEFAULT_SYMMETRY, batch_size=args.batch_size)
+                                           symmetry=args.symmetry or DEFAULT_SYMMETRY, batch_size=args.batch_size,
+                                           settings=settings)
     manifest = write_samples(
         sampler, sampler.sample_z(args.n, args.seed), out,
         formats=args.formats, stages=args.stages, save_fields=args.save_fields,

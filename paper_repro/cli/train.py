@@ -14,18 +14,19 @@ import os
 import sys
 from pathlib import Path
 
-from .args import CLASS_HELP, class_name, non_negative_int, setting, settings_overrides
+from ..kinds import KINDS
+from .args import CATEGORY_HELP, add_profile_arguments, category_name, non_negative_int, resolve_profile
 
 HELP = "train the LFG, the HFG or the voxel 3D-GAN baseline"
-
-KINDS = ("lfg", "hfg", "voxel")  # paper_repro.training.KINDS, spelled here so --help imports no torch
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``paper-repro train``."""
-    parser.add_argument("kind", choices=KINDS, help="which model to train")
-    parser.add_argument("--profile", default="cpu", help="profile name (smoke, cpu, paper) or YAML path")
-    parser.add_argument("--class", dest="category", default="chair", type=class_name, help=CLASS_HELP)
+    parser.add_argument("kind", choices=tuple(KINDS), help="which model to train")
+    add_profile_arguments(parser, default="cpu", help="profile name (smoke, cpu, paper) or YAML path",
+                          set_help="recorded in the run's config.yaml")
+    parser.add_argument("--category", "--class", dest="category", default="chair", type=category_name,
+                        help=CATEGORY_HELP)
     parser.add_argument("--out", type=Path, default=None,
                         help="run folder (default: build/runs/<profile>/<class>/<kind>)")
     parser.add_argument("--resume", action="store_true",
@@ -40,9 +41,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="LFG and voxel: after every checkpoint, mesh N samples of fixed latents and log their "
                              "largest-piece share and set metrics against the validation split to quality.csv "
                              "(0: off; default 32)")
-    parser.add_argument("--set", dest="settings", type=setting, action="append", metavar="SECTION.KEY=VALUE",
-                        help="override one profile setting, e.g. --set data.truncation=0.125 (repeatable; "
-                             "recorded in the run's config.yaml)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -60,11 +58,10 @@ def _validation_fields(args: argparse.Namespace, profile):
 def run(args: argparse.Namespace) -> int:
     """Run :func:`~paper_repro.training.train` from parsed arguments."""
     from .. import training  # looked up at call time: tests replace training.train
-    from ..config import load_profile
     from ..evaluation import SURFACE_LEVELS, QualityMonitor
     from ..paths import run_dir
 
-    profile = load_profile(args.profile, **settings_overrides(args.settings))
+    profile = resolve_profile(args)
     monitor = None
     if args.monitor and args.kind in SURFACE_LEVELS:
         out = args.out if args.out is not None else run_dir(profile.name, args.category, args.kind)

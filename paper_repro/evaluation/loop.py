@@ -25,11 +25,12 @@ import torch
 from tqdm.auto import tqdm
 
 from .. import metrics, paths
-from ..config import CATEGORIES, load_profile, profile_to_dict
+from ..config import CATEGORIES, Profile, profile_to_dict
 from ..data import ensure_dataset, load_manifest, load_split
 from ..errors import ReproError
 from ..geometry import scale_sdf, unscale_sdf
 from ..io import atomic_write_json, atomic_write_text
+from ..kinds import KINDS
 from ..mesh import field_to_mesh, voxels_to_mesh
 from ..metrics import centred_bootstrap_interval, centred_interval, per_sample_interval
 from ..paths import EVALUATION_MD, results_path
@@ -81,14 +82,14 @@ class RowSamples:
     Attributes
     ----------
     name : row label, e.g. ``"LFG + HFG"``.
-    fields : (N, R, R, R) float32. ``kind="sdf"``: truncation-scaled SDF in [-1, 1], positive
-        inside (generator units); ``kind="voxel"``: occupancy in [0, 1].
-    kind : ``"sdf"`` or ``"voxel"``.
+    fields : (N, R, R, R) float32. ``representation="sdf"``: truncation-scaled SDF in [-1, 1],
+        positive inside (generator units); ``representation="voxel"``: occupancy in [0, 1].
+    representation : ``"sdf"`` or ``"voxel"`` (:data:`paper_repro.kinds.REPRESENTATIONS`).
     """
 
     name: str
     fields: np.ndarray
-    kind: str = "sdf"
+    representation: str = "sdf"
 
 
 def _bounds(key: str) -> tuple[float, float]:
@@ -110,9 +111,9 @@ def _set_intervals(distances: metrics.PointSetDistances, n_boot: int, seed: int)
 
 
 # =========================================================================== surfaces
-def _meshes(fields: np.ndarray, kind: str) -> list:
+def _meshes(fields: np.ndarray, representation: str) -> list:
     """One mesh per field; an empty one (``metadata["empty"]``) where there is no surface."""
-    if kind == "voxel":
+    if representation == "voxel":
         return [voxels_to_mesh(f, VOXEL_THRESHOLD, allow_empty=True) for f in fields]
     return [field_to_mesh(f, allow_empty=True, **MESH_SETTINGS) for f in fields]
 
@@ -179,9 +180,9 @@ def _spectral(fields: np.ndarray, data: np.ndarray, cutoff: float, mask: str, n_
 
 
 # =========================================================================== core
-def _mesh_points(fields: np.ndarray, kind: str, points: int, seed: int, stream: int):
+def _mesh_points(fields: np.ndarray, representation: str, points: int, seed: int, stream: int):
     """Meshes, which have a surface, and ``(S, points, 3)`` points of those that do."""
-    meshes = _meshes(fields, kind)
+    meshes = _meshes(fields, representation)
     has = np.array([_has_surface(m) for m in meshes], dtype=bool)
     return meshes, has, _surface_points(meshes, has, points, seed, stream)
 
@@ -270,13 +271,13 @@ def evaluate_rows(rows: Sequence[RowSamples], reference_fields: np.ndarray, *, t
     for stream, row in enumerate(tqdm(rows, desc="rows", unit="row", disable=not progress, leave=False), start=1):
         fields = np.asarray(row.fields, dtype=np.float32)
         t = time.perf_counter()
-        meshes = _meshes(fields, row.kind)
+        meshes = _meshes(fields, row.representation)
         has = np.array([_has_surface(m) for m in meshes], dtype=bool)
         timings["meshing"] += time.perf_counter() - t
         t = time.perf_counter()
         pts = _surface_points(meshes, has, points, seed, stream)
         timings["points"] += time.perf_counter() - t
-        result: dict[str, Any] = {"kind": row.kind, "n_samples": len(fields), "n_empty": int((~has).sum()),
+        result: dict[str, Any] = {"kind": row.representation, "n_samples": len(fields), "n_empty": int((~has).sum()),
                                   "notes": [], "metrics": {}}
         m = result["metrics"]
         if len(pts) and len(ref["points"]):
@@ -302,7 +303,7 @@ def evaluate_rows(rows: Sequence[RowSamples], reference_fields: np.ndarray, *, t
         m["nearest_train_cd"] = per_sample_interval(nearest, n_boot, seed, _bounds("nearest_train_cd"), np.median)
         timings["novelty"] += time.perf_counter() - t
         t = time.perf_counter()
-        if row.kind == "voxel":
+        if row.representation == "voxel":
             occupancy = np.where(fields > VOXEL_THRESHOLD, 1.0, -1.0).astype(np.float32)
             spec = _spectral(occupancy, data_occupancy, cutoff, mask, n_boot, seed)
             result["notes"].append("spectral metrics: +-1 occupancy vs the test shapes' +-1 occupancy")
@@ -315,7 +316,7 @@ def evaluate_rows(rows: Sequence[RowSamples], reference_fields: np.ndarray, *, t
         m.update(spec)
         timings["spectral"] += time.perf_counter() - t
         t = time.perf_counter()
-        m["eikonal"] = None if row.kind == "voxel" else per_sample_interval(eikonal, n_boot, seed, _bounds("eikonal"))
+        m["eikonal"] = None if row.representation == "voxel" else per_sample_interval(eikonal, n_boot, seed, _bounds("eikonal"))
         quality = metrics.mesh_quality([mesh for mesh, h in zip(meshes, has) if h])
         share = quality["largest_piece_share"]
         m["watertight"] = per_sample_interval(quality["watertight"].astype(float), n_boot, seed, _bounds("watertight"))
@@ -355,13 +356,13 @@ def _checkpoint_record(meta: dict, folder: Path, manifest_hash: str) -> dict:
             "trained_on_this_dataset": meta["manifest_hash"] == manifest_hash}
 
 
-def sample_rows(profile_name: str, category: str, n: int, *, seed: int = 0, device="cpu", train: bool = False,
+def sample_rows(profile: Profile, category: str, n: int, *, seed: int = 0, device="cpu", train: bool = False,
                 progress: bool = True, dataset: Path | None = None) -> tuple[list[RowSamples], dict]:
     """The samples of every row of :data:`ROWS` for one class (models trained if needed).
 
     Parameters
     ----------
-    profile_name : profile of the models (:func:`~paper_repro.pretrained.ensure_trained`).
+    profile : profile of the data and the models (:func:`~paper_repro.pretrained.ensure_trained`).
     category : the class.
     n : samples per row.
     seed : latent seed of every generator row; the ``"train split"`` draw uses ``[seed, 1]``.
@@ -374,7 +375,6 @@ def sample_rows(profile_name: str, category: str, n: int, *, seed: int = 0, devi
     provenance : ``checkpoints`` (kind -> folder, file, sha256, step, git_rev, manifest
         hashes) and ``train_indices`` (rows of the train split drawn).
     """
-    profile = load_profile(profile_name)
     truncation = profile.data.truncation
     if dataset is None:
         dataset = ensure_dataset(profile, [category], progress=progress)
@@ -382,15 +382,15 @@ def sample_rows(profile_name: str, category: str, n: int, *, seed: int = 0, devi
     train_fields = load_split(dataset, category, "train")
     rng = np.random.default_rng([seed, 1])
     idx = np.sort(rng.choice(len(train_fields), size=n, replace=n > len(train_fields)))
-    folders = {k: ensure_trained(k, profile_name, category, train=train, progress=progress, device=device)
-               for k in ("lfg", "hfg", "voxel")}
+    folders = {k: ensure_trained(k, profile, category, train=train, progress=progress, device=device)
+               for k in KINDS}
     sampler = Sampler.from_checkpoints(folders["lfg"], folders["hfg"], device=device, symmetry="none")
     voxel = VoxelSampler.from_checkpoint(folders["voxel"], device=device, symmetry="none")
     stages = sampler.sample(n, seed)
     voxels = voxel.sample(n, seed)
     rows = [
         RowSamples("train split", scale_sdf(np.asarray(train_fields[idx]), truncation)),
-        RowSamples("voxel 3D-GAN", voxels.final, kind="voxel"),
+        RowSamples("voxel 3D-GAN", voxels.final, representation="voxel"),
         RowSamples("LFG raw", stages.raw),
         RowSamples("LFG low-pass", stages.low),
         RowSamples("LFG + HFG", stages.final),
@@ -426,14 +426,16 @@ def _check_classes(categories: Sequence[str]) -> None:
         raise EvaluationError(f"unknown classes {unknown} (known: {', '.join(CATEGORIES)})")
 
 
-def evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, *, n: int | None = None, points: int = 2048,
+def evaluate(profile: Profile, categories: Sequence[str] = CATEGORIES, *, n: int | None = None, points: int = 2048,
              seed: int = 0, n_boot: int = 1000, device: str = "cpu", out_dir: str | os.PathLike | None = None,
              train: bool = False, progress: bool = True) -> dict:
     """Run the ablation for ``categories`` and write ``evaluation.json`` and ``evaluation.md``.
 
     Parameters
     ----------
-    profile_name : ``"smoke"``, ``"cpu"`` or ``"paper"``: the dataset and the models.
+    profile : the resolved profile of the dataset and the models
+        (:func:`paper_repro.config.load_profile`; its name, ``"smoke"``, ``"cpu"`` or
+        ``"paper"``, names the shipped checkpoints and the output folder).
     categories : classes, each in :data:`~paper_repro.config.CATEGORIES`.
     n : samples per row; default the number of test shapes of each class.
     points : surface points per shape (PointFlow: 2048).
@@ -465,7 +467,7 @@ def evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, *, n: in
     if points < 1 or n_boot < 1:
         raise EvaluationError(f"points and n_boot must be positive, got {points} and {n_boot}")
     start = time.perf_counter()
-    profile = load_profile(profile_name)
+    profile_name = profile.name
     out_json = results_path(profile_name, out_dir)
     out_md = out_json.with_name(EVALUATION_MD)
     results: dict[str, Any] = {
@@ -490,7 +492,7 @@ def evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, *, n: in
             raise EvaluationError(f"{category}: the test split of {dataset} is empty")
         n_class = len(test) if n is None else int(n)
         t = time.perf_counter()
-        rows, provenance = sample_rows(profile_name, category, n_class, seed=seed, device=device, train=train,
+        rows, provenance = sample_rows(profile, category, n_class, seed=seed, device=device, train=train,
                                        progress=progress, dataset=dataset)
         t_sampling = time.perf_counter() - t
         spectral = provenance.pop("spectral")
@@ -532,7 +534,7 @@ def _stale(results: Mapping, train: bool) -> str | None:
     return None
 
 
-def load_or_evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, *, recompute: bool = False,
+def load_or_evaluate(profile: Profile, categories: Sequence[str] = CATEGORIES, *, recompute: bool = False,
                      out_dir: str | os.PathLike | None = None, **kwargs) -> dict:
     """The stored ``evaluation.json`` when it matches the request, else :func:`evaluate`.
 
@@ -542,7 +544,7 @@ def load_or_evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, 
     appeared since). ``recompute=True`` always evaluates. Keyword arguments as
     :func:`evaluate`.
     """
-    path = results_path(profile_name, out_dir)
+    path = results_path(profile.name, out_dir)
     if not recompute and path.is_file():
         try:
             stored = json.loads(path.read_text(encoding="utf-8"))
@@ -558,4 +560,4 @@ def load_or_evaluate(profile_name: str, categories: Sequence[str] = CATEGORIES, 
             if reason is None:
                 return stored
             print(f"re-evaluating: {reason}")
-    return evaluate(profile_name, categories, out_dir=out_dir, **kwargs)
+    return evaluate(profile, categories, out_dir=out_dir, **kwargs)

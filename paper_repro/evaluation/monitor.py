@@ -38,6 +38,7 @@ from torch import nn
 
 from ..config import Profile
 from ..io import atomic_write_text
+from ..kinds import KINDS, LATENT_KINDS
 from ..mesh import field_to_mesh
 from ..metrics import largest_piece_share, point_set_metrics, sample_surface_points_batch
 from ..models.lfg import sample_z
@@ -50,7 +51,7 @@ QUALITY_COLUMNS = ("step", "samples", "largest_piece_median", "whole", "no_surfa
 SET_COLUMNS = ("mmd_cd", "cov_cd", "one_nna_cd")
 
 #: Iso level of each latent generator's output: the tanh SDF's zero, the occupancy's half.
-SURFACE_LEVELS = {"lfg": 0.0, "voxel": 0.5}
+SURFACE_LEVELS = {name: KINDS[name].surface_level for name in LATENT_KINDS}
 
 #: Share of area in the largest piece above which a sample counts as whole.
 WHOLE = 0.9
@@ -78,7 +79,7 @@ class QualityMonitor:
             raise ValueError(f"quality monitoring is for latent generators {tuple(SURFACE_LEVELS)}, not {kind!r}")
         if samples < 1:
             raise ValueError(f"samples must be >= 1, got {samples}")
-        z_dim = getattr(profile, kind).z_dim
+        z_dim = KINDS[kind].z_dim(profile)
         self.level = SURFACE_LEVELS[kind]
         self.path = Path(out_dir) / QUALITY_NAME
         self.z = sample_z(samples, z_dim, generator=torch.Generator().manual_seed(1_000_003 + int(seed)))  # (n, z)

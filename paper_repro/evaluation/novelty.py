@@ -3,7 +3,8 @@
 The evaluation records, per sample, its nearest shape of the training split and the Chamfer
 distance to it (``per_sample["nearest_train_index"]``, ``["nearest_train_cd"]``, indices into
 ``load_split(dataset, category, "train")``). :func:`novelty_pairs` draws the same samples
-again (same profile, seed and ``n``) and meshes both sides the way the evaluation meshed them.
+again (the profile the evaluation recorded, its seed and ``n``) and meshes both sides the way
+the evaluation meshed them.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Any, Mapping
 
 import trimesh
 
-from ..config import load_profile
+from ..config import profile_from_dict
 from ..data import ensure_dataset, load_split
 from ..geometry import scale_sdf
 from ..mesh import field_to_mesh
@@ -32,8 +33,8 @@ def novelty_pairs(results: Mapping[str, Any], category: str, *, row: str = NOVEL
 
     Parameters
     ----------
-    results : an evaluation (:func:`~paper_repro.evaluation.load_or_evaluate`); its profile,
-        seed and per-class ``n`` say which samples to draw again.
+    results : an evaluation (:func:`~paper_repro.evaluation.load_or_evaluate`); its resolved
+        profile, seed and per-class ``n`` say which samples to draw again.
     category : a class of ``results``.
     row : a generator row of :data:`~paper_repro.evaluation.ROWS`.
     count : pairs at most (fewer when fewer samples have a surface; none at the smoke profile).
@@ -47,8 +48,7 @@ def novelty_pairs(results: Mapping[str, Any], category: str, *, row: str = NOVEL
         unit-cube units).
     test_distance : the test shapes' own median nearest-train distance, or None.
     """
-    profile_name = results["profile"]["name"]
-    profile = load_profile(profile_name)
+    profile = profile_from_dict(results["profile"])
     entry = results["classes"][category]
     per_sample = entry["rows"][row]["per_sample"]
     picked = [i for i, j in enumerate(per_sample["nearest_train_index"]) if j is not None][:count]
@@ -57,7 +57,7 @@ def novelty_pairs(results: Mapping[str, Any], category: str, *, row: str = NOVEL
     if not picked:
         return [], [], [], test_distance
     folder = Path(dataset) if dataset is not None else ensure_dataset(profile, [category], progress=False)
-    rows, _ = sample_rows(profile_name, category, entry["n"], seed=results["settings"]["seed"], train=train,
+    rows, _ = sample_rows(profile, category, entry["n"], seed=results["settings"]["seed"], train=train,
                           progress=False, dataset=folder)
     fields = next(r for r in rows if r.name == row).fields
     training = load_split(folder, category, "train")

@@ -1,9 +1,9 @@
 """Paper Figs. 1 and 2: the LFG and HFG block diagrams, drawn from the networks themselves.
 
-The diagrams are not drawn by hand: :func:`paper_repro.models.stages.record_networks` runs
+The diagrams are not drawn by hand: :func:`paper_repro.models.layers.record_networks` runs
 one forward pass through the pair :func:`paper_repro.models.build_models` builds for a
-profile and records each layer as a :class:`~paper_repro.models.stages.Stage`, and the
-figure functions draw those stages: a tensor is a box whose height grows with ``log2`` of
+profile and records each layer as a :class:`~paper_repro.models.layers.Layer`, and the
+figure functions draw those layers: a tensor is a box whose height grows with ``log2`` of
 its resolution and whose width with ``log2`` of its channels, labelled ``C×R³``; an arrow is
 a layer, labelled with its kernel and stride.
 
@@ -27,7 +27,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrowPatch, FancyBboxPatch, Polygon, Rectangle
 
 from ..config import Profile
-from ..models import Stage, receptive_field, record_networks, shape_label, skip_connections
+from ..models import Layer, receptive_field, record_networks, shape_label, skip_connections
 from .layout import bare_axis
 
 __all__ = ["lfg_architecture_figure", "hfg_architecture_figure"]
@@ -145,10 +145,10 @@ class _Canvas:
         return self.fig
 
 
-def _ops_text(stage: Stage, drop: Sequence[str] = ()) -> str:
-    """The arrow label of a stage: its ops in order, broken after the layer itself."""
-    ops = [o for o in stage.ops if o not in drop]
-    main = ops.index(stage.label)
+def _ops_text(layer: Layer, drop: Sequence[str] = ()) -> str:
+    """The arrow label of a layer: its ops in order, broken after the layer's own operation."""
+    ops = [o for o in layer.ops if o not in drop]
+    main = ops.index(layer.label)
     head, tail = ", ".join(ops[:main + 1]), ", ".join(ops[main + 1:])
     return head + ("\n" + tail if tail else "")
 
@@ -199,14 +199,14 @@ def _chain(canvas: _Canvas, x: float, yc: float, nodes: Sequence[_Node], arrows:
     return boxes
 
 
-def _stage_nodes(stages: Sequence[Stage], first: _Node, last_label: str | None = None,
+def _layer_nodes(layers: Sequence[Layer], first: _Node, last_label: str | None = None,
                  last_caption: str | None = None) -> tuple[list[_Node], list[str]]:
-    """The nodes and arrow labels of a chain of stages: ``first`` (the network input), then each
-    stage's output, the last in the output colour. A concatenation of the input is named by
+    """The nodes and arrow labels of a chain of layers: ``first`` (the network input), then each
+    layer's output, the last in the output colour. A concatenation of the input is named by
     ``first``'s caption, so arrows leave it out."""
-    nodes = [first] + [_Node(st.out_shape, COLORS[st.layer]) for st in stages[:-1]]
-    nodes.append(_Node(stages[-1].out_shape, COLORS["output"], last_label, last_caption))
-    return nodes, [_ops_text(st, drop=("concat",)) for st in stages]
+    nodes = [first] + [_Node(st.out_shape, COLORS[st.op]) for st in layers[:-1]]
+    nodes.append(_Node(layers[-1].out_shape, COLORS["output"], last_label, last_caption))
+    return nodes, [_ops_text(st, drop=("concat",)) for st in layers]
 
 
 def _chain_height(shapes: Sequence[Sequence[int]]) -> float:
@@ -244,7 +244,7 @@ def _row_top(yc: float, shapes: Sequence[Sequence[int]]) -> float:
 def lfg_architecture_figure(profile: Profile) -> Figure:
     """Paper Fig. 1: the Low-Frequency Generator and its mirror discriminator, as built.
 
-    The stages come from :func:`~paper_repro.models.stages.record_networks` (``"lfg"``), one
+    The layers come from :func:`~paper_repro.models.layers.record_networks` (``"lfg"``), one
     forward pass of the networks of ``profile``: ``z (z_dim,) -> linear -> C0×4³ -> up-conv
     (kernel, stride 2) ... -> 1×R³`` and tanh, then the test-time Fourier low-pass with the
     cutoff and mask of ``profile.spectral`` (not part of training), whose output goes to the
@@ -258,12 +258,12 @@ def lfg_architecture_figure(profile: Profile) -> Figure:
     -------
     matplotlib.figure.Figure sized to its content; not saved.
     """
-    stages, params = record_networks("lfg", profile)
-    g, d = stages["generator"], stages["discriminator"]
+    layers, params = record_networks("lfg", profile)
+    g, d = layers["generator"], layers["discriminator"]
     canvas = _Canvas()
     z_dim = g[0].in_shape[0]
     z = _Node(g[0].in_shape, COLORS["input"], f"z ∈ ℝ{str(z_dim).translate(_SUPERSCRIPT)}", "z ~ U[−1, 1]")
-    nodes, arrows = _stage_nodes(g, z, last_caption="SDF")
+    nodes, arrows = _layer_nodes(g, z, last_caption="SDF")
     nodes += [_Node(None, COLORS["lowpass"], _lowpass_text(profile)),
               _Node(g[-1].out_shape, COLORS["lowpass"], None, "low frequencies → HFG")]
     _chain(canvas, 0.0, 0.0, nodes, [*arrows, "test time", ""])
@@ -274,7 +274,7 @@ def lfg_architecture_figure(profile: Profile) -> Figure:
     d_shapes = [d[0].in_shape, *(st.out_shape for st in d)]
     yd = -(_chain_height(g_shapes) / 2 + _chain_height(d_shapes) / 2 + 2.6)
     field = _Node(d[0].in_shape, COLORS["input"], None, "SDF: real or G(z)")
-    _chain(canvas, 0.0, yd, *_stage_nodes(d, field, f"{shape_label(d[-1].out_shape)} logit\n(real / fake)"))
+    _chain(canvas, 0.0, yd, *_layer_nodes(d, field, f"{shape_label(d[-1].out_shape)} logit\n(real / fake)"))
     _title(canvas, 0.0, _row_top(yd, d_shapes),
            f"Discriminator D, the mirror of G   ({_millions(params['discriminator'])} parameters)")
     _title(canvas, 0.0, canvas.y1 + 0.35, f"Fig. 1  Low-Frequency Generator (LFG), {profile.name} profile", size=12)
@@ -289,7 +289,7 @@ def _legend(canvas: _Canvas) -> None:
                 size=_OP_SIZE, ha="left", va="top", color="0.35")
 
 
-def _unet(canvas: _Canvas, stages: Sequence[Stage], params: int) -> None:
+def _unet(canvas: _Canvas, layers: Sequence[Layer], params: int) -> None:
     """The U-Net generator as a U: encoder down the left, decoder up the right, one row per
     resolution, skip connections across; the input at the top left, the output top right.
 
@@ -297,11 +297,11 @@ def _unet(canvas: _Canvas, stages: Sequence[Stage], params: int) -> None:
     skip tensors, then the up-sampled one (``torch.cat`` order is up-sampled first; the
     label gives the channels).
     """
-    down = [k for k, st in enumerate(stages) if st.layer == "conv"]
-    up = [k for k, st in enumerate(stages) if st.layer == "up-conv"]
-    if not down or not up or max(down) > min(up) or len(down) + len(up) != len(stages):
+    down = [k for k, st in enumerate(layers) if st.op == "conv"]
+    up = [k for k, st in enumerate(layers) if st.op == "up-conv"]
+    if not down or not up or max(down) > min(up) or len(down) + len(up) != len(layers):
         raise ValueError("a U-Net is drawn as stride-2 convolutions followed by up-convolutions")
-    side0 = stages[0].in_shape[1]
+    side0 = layers[0].in_shape[1]
 
     def level(shape) -> int:
         return round(math.log2(side0 / shape[1]))
@@ -314,31 +314,31 @@ def _unet(canvas: _Canvas, stages: Sequence[Stage], params: int) -> None:
         _, h, _, dy = _box_size(shape)
         return h + dy
 
-    skips = skip_connections(stages)
-    # the tensors of a decoder level: the skip sources copied into the stage after k, then k's output
+    skips = skip_connections(layers)
+    # the tensors of a decoder level: the skip sources copied into the layer after k, then k's output
     copied = {k: [s for s, t in skips if t == k + 1] for k in up}
-    left = {0: ("input", stages[0].in_shape)} | {level(stages[k].out_shape): (k, stages[k].out_shape) for k in down}
-    right = {level(stages[k].out_shape): k for k in up}
+    left = {0: ("input", layers[0].in_shape)} | {level(layers[k].out_shape): (k, layers[k].out_shape) for k in down}
+    right = {level(layers[k].out_shape): k for k in up}
     depth = max(left)
     members = {j: [*copied[k], k] for j, k in right.items()}
     gap = 0.05
 
     def group_width(j: int) -> float:
-        return sum(width(stages[s].out_shape) for s in members[j]) + gap * (len(members[j]) - 1)
+        return sum(width(layers[s].out_shape) for s in members[j]) + gap * (len(members[j]) - 1)
 
     def group_label(j: int) -> str:
         k = right[j]
         if not copied[k]:
-            return shape_label(stages[k].out_shape)
-        parts = " ⊕ ".join([*(f"{stages[s].out_shape[0]} skip" for s in copied[k]), str(stages[k].out_shape[0])])
-        return f"{shape_label(stages[k + 1].in_shape)}\n({parts})"
+            return shape_label(layers[k].out_shape)
+        parts = " ⊕ ".join([*(f"{layers[s].out_shape[0]} skip" for s in copied[k]), str(layers[k].out_shape[0])])
+        return f"{shape_label(layers[k + 1].in_shape)}\n({parts})"
 
     skip_text = "skip: copy, concat"
     skip_w = _text_size(skip_text, _OP_SIZE)[0] + 0.5
     lw = {j: max(width(shape), _text_size(shape_label(shape), _LABEL_SIZE)[0]) for j, (_, shape) in left.items()}
     rw = {j: max(group_width(j), _text_size(group_label(j), _LABEL_SIZE)[0]) for j in right}
     sx = max(1.2, *((lw[j] / 2 + rw[j] / 2 + skip_w) / (2 * (depth - j)) for j in right))
-    heights = {j: max([height(left[j][1])] + [height(stages[s].out_shape) for s in members.get(j, [])])
+    heights = {j: max([height(left[j][1])] + [height(layers[s].out_shape) for s in members.get(j, [])])
                for j in range(depth + 1)}
     labels = {j: max(_text_size(shape_label(left[j][1]), _LABEL_SIZE)[1],
                      _text_size(group_label(j), _LABEL_SIZE)[1] if j in right else 0.0) for j in range(depth + 1)}
@@ -357,7 +357,7 @@ def _unet(canvas: _Canvas, stages: Sequence[Stage], params: int) -> None:
         first = who == "input"
         boxes[who] = canvas.tensor(j * sx - width(shape) / 2, ys[j], shape, COLORS["input" if first else "conv"],
                                    None, "low-frequency part" if first else None)
-    linear = stages[up[-1]].ops[-1] == stages[up[-1]].label  # nothing after the last up-convolution
+    linear = layers[up[-1]].ops[-1] == layers[up[-1]].label  # nothing after the last up-convolution
     out_caption = "high-frequency part" + (" (linear output)" if linear else "")
     copies = {}
     for j, k in right.items():
@@ -365,7 +365,7 @@ def _unet(canvas: _Canvas, stages: Sequence[Stage], params: int) -> None:
         last = k == up[-1]
         for s in members[j]:
             color = COLORS["conv"] if s != k else COLORS["output" if last else "up-conv"]
-            box = canvas.tensor(x, ys[j], stages[s].out_shape, color, "", out_caption if last else None)
+            box = canvas.tensor(x, ys[j], layers[s].out_shape, color, "", out_caption if last else None)
             if s == k:
                 boxes[k] = box
             else:
@@ -374,22 +374,22 @@ def _unet(canvas: _Canvas, stages: Sequence[Stage], params: int) -> None:
         canvas.text((2 * depth - j) * sx, boxes[k][1] - 0.1, group_label(j), va="top")
 
     for k in down:  # encoder, down the left; labels left of the arrows
-        j = level(stages[k].out_shape)
+        j = level(layers[k].out_shape)
         start = ((j - 1) * sx, bottom(j - 1))
-        end = (j * sx - (0.25 * width(stages[k].out_shape) if j == depth else 0.0), top(j))
+        end = (j * sx - (0.25 * width(layers[k].out_shape) if j == depth else 0.0), top(j))
         canvas.arrow(start, end)
-        canvas.text(min(start[0], end[0]) - 0.15, (start[1] + end[1]) / 2, _ops_text(stages[k]), size=_OP_SIZE,
+        canvas.text(min(start[0], end[0]) - 0.15, (start[1] + end[1]) / 2, _ops_text(layers[k]), size=_OP_SIZE,
                     ha="right")
     for k in up:  # decoder, up the right; labels right of the arrows
-        j = level(stages[k].out_shape)
-        start = ((2 * depth - j - 1) * sx + (0.25 * width(stages[k].in_shape) if j + 1 == depth else 0.0), top(j + 1))
+        j = level(layers[k].out_shape)
+        start = ((2 * depth - j - 1) * sx + (0.25 * width(layers[k].in_shape) if j + 1 == depth else 0.0), top(j + 1))
         end = ((2 * depth - j) * sx, bottom(j))
         canvas.arrow(start, end)
-        canvas.text(max(start[0], end[0]) + 0.15, (start[1] + end[1]) / 2, _ops_text(stages[k], drop=("concat",)),
+        canvas.text(max(start[0], end[0]) + 0.15, (start[1] + end[1]) / 2, _ops_text(layers[k], drop=("concat",)),
                     size=_OP_SIZE, ha="left")
     for s, _ in skips:  # across the U
         a, b = boxes[s], copies[s]
-        y = ys[level(stages[s].out_shape)]
+        y = ys[level(layers[s].out_shape)]
         canvas.arrow((a[2] + 0.1, y), (b[0] - 0.1, y), dashed=True, color="#1565c0")
         canvas.text((a[2] + b[0]) / 2, y + 0.1, skip_text, size=_OP_SIZE, va="bottom", color="#1565c0")
     plural = "" if len(skips) == 1 else "s"
@@ -401,14 +401,14 @@ def _unet(canvas: _Canvas, stages: Sequence[Stage], params: int) -> None:
 def hfg_architecture_figure(profile: Profile) -> Figure:
     """Paper Fig. 2: the High-Frequency Generator (3D pix2pix U-Net) and its PatchGAN, as built.
 
-    The stages come from :func:`~paper_repro.models.stages.record_networks` (``"hfg"``), one
+    The layers come from :func:`~paper_repro.models.layers.record_networks` (``"hfg"``), one
     forward pass of the networks of ``profile`` on ``1×R³`` fields: the U-Net's stride-2
     convolutions down to ``R / 2^depth``, its up-convolutions back to ``1×R³`` (linear
     output), and each skip connection the forward pass made
-    (:func:`~paper_repro.models.stages.skip_connections`), drawn across the U to the decoder
+    (:func:`~paper_repro.models.layers.skip_connections`), drawn across the U to the decoder
     level it is concatenated into; below, the PatchGAN: the ``(low, high)`` pair as ``2×R³``
     through its convolutions to a grid of patch logits, with the receptive field of one
-    logit (:func:`~paper_repro.models.stages.receptive_field`).
+    logit (:func:`~paper_repro.models.layers.receptive_field`).
 
     Parameters
     ----------
@@ -418,15 +418,15 @@ def hfg_architecture_figure(profile: Profile) -> Figure:
     -------
     matplotlib.figure.Figure sized to its content; not saved.
     """
-    stages, params = record_networks("hfg", profile)
-    g, d = stages["generator"], stages["discriminator"]
+    layers, params = record_networks("hfg", profile)
+    g, d = layers["generator"], layers["discriminator"]
     canvas = _Canvas()
     _unet(canvas, g, params["generator"])
     x0, top_of_unet = canvas.x0, canvas.y1
     d_shapes = [d[0].in_shape, *(st.out_shape for st in d)]
     yd = canvas.y0 - 1.4 - _chain_height(d_shapes) / 2
     pair = _Node(d[0].in_shape, COLORS["input"], None, "(low, high) pair")
-    boxes = _chain(canvas, x0 + 0.3, yd, *_stage_nodes(d, pair, f"{shape_label(d[-1].out_shape)}\npatch logits"))
+    boxes = _chain(canvas, x0 + 0.3, yd, *_layer_nodes(d, pair, f"{shape_label(d[-1].out_shape)}\npatch logits"))
     rf, side = receptive_field(d), d[0].in_shape[1]
     canvas.text(boxes[-1][2] + 0.4, yd,
                 f"one real/fake logit per patch:\neach sees a patch of {rf}³ cells of the {side}³ pair",

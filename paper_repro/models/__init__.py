@@ -1,10 +1,9 @@
 """The networks: LFG (:mod:`.lfg`), HFG (:mod:`.hfg`) and the voxel baseline (:mod:`.voxel`).
 
-:mod:`.blocks` holds the layers they share; :mod:`.stages` records what a network does in
-one forward pass (layers, shapes, skip connections), which paper Figs. 1 and 2 draw.
-
-``MODELS`` maps a model kind to its ``(generator, discriminator)`` classes; the kind is also
-the name of its config section in :class:`~paper_repro.config.Profile`.
+:mod:`.blocks` holds the layers they share; :mod:`.build` gives each model kind
+(:data:`paper_repro.kinds.KINDS`) its ``(generator, discriminator)`` classes (:data:`MODELS`,
+:func:`build_models`); :mod:`.layers` records what a network does in one forward pass (its
+layers, shapes, skip connections), which paper Figs. 1 and 2 draw.
 
 Example
 -------
@@ -16,29 +15,25 @@ torch.Size([2, 1, 16, 16, 16])
 
 from __future__ import annotations
 
-import torch.nn as nn
-
-from ..config import Profile
 from .blocks import GemmConvTranspose3d, down_block, init_weights, up_block
+from .build import MODELS, build_models, count_parameters
 from .hfg import HFGenerator, PatchDiscriminator
-from .lfg import LFDiscriminator, LFGenerator, sample_z
-from .stages import (
-    Stage,
-    network_stages,
+from .layers import (
+    Layer,
+    network_layers,
     receptive_field,
+    record_layers,
     record_networks,
-    record_stages,
     shape_label,
     skip_connections,
 )
+from .lfg import LFDiscriminator, LFGenerator, sample_z
 from .voxel import VoxelGenerator
 
-from . import stages
+from . import build, layers
 
 __all__ = [
-    "MODELS",
-    "build_models",
-    "count_parameters",
+    *build.__all__,
     "LFGenerator",
     "LFDiscriminator",
     "HFGenerator",
@@ -49,37 +44,5 @@ __all__ = [
     "init_weights",
     "up_block",
     "down_block",
-    *stages.__all__,
+    *layers.__all__,
 ]
-
-#: kind -> (generator class, discriminator class).
-MODELS: dict[str, tuple[type[nn.Module], type[nn.Module]]] = {
-    "lfg": (LFGenerator, LFDiscriminator),
-    "hfg": (HFGenerator, PatchDiscriminator),
-    "voxel": (VoxelGenerator, LFDiscriminator),
-}
-
-
-def build_models(kind: str, profile: Profile) -> tuple[nn.Module, nn.Module]:
-    """A freshly initialised ``(generator, discriminator)`` pair for ``kind``, on the CPU.
-
-    Parameters
-    ----------
-    kind : ``"lfg"``, ``"hfg"`` or ``"voxel"`` (keys of :data:`MODELS`).
-    profile : its ``lfg``, ``hfg`` or ``voxel`` section configures the pair.
-
-    Raises
-    ------
-    KeyError
-        for an unknown kind, listing the known ones.
-    """
-    if kind not in MODELS:
-        raise KeyError(f"unknown model kind {kind!r} (known: {', '.join(MODELS)})")
-    cfg = {"lfg": profile.lfg, "hfg": profile.hfg, "voxel": profile.voxel}[kind]
-    generator_cls, discriminator_cls = MODELS[kind]
-    return generator_cls(cfg), discriminator_cls(cfg)
-
-
-def count_parameters(module: nn.Module, trainable_only: bool = False) -> int:
-    """Number of scalar parameters of ``module`` (only those with ``requires_grad`` if asked)."""
-    return sum(p.numel() for p in module.parameters() if p.requires_grad or not trainable_only)

@@ -2,8 +2,8 @@
 
 In the order a run goes through them:
 
-- :mod:`~paper_repro.training.kinds`: what differs between the three models (:data:`KINDS`):
-  training tensors, generator input, L1 weight;
+- :mod:`~paper_repro.training.kinds`: how each model kind (:data:`paper_repro.kinds.KINDS`)
+  trains (:data:`KIND_SPECS`): its training tensors;
 - :mod:`~paper_repro.training.gan`: the losses, the discriminator-skip rule, the data order and
   one training step (:class:`Trainer`);
 - :mod:`~paper_repro.training.loop`: a whole run, :func:`train` and :func:`train_on_arrays`;
@@ -45,7 +45,7 @@ from .checkpoint import (
 )
 from .devices import DeviceError, DistContext, resolve_device
 from .gan import EpochSampler, SkipRule, StepStats, Trainer, TrainingDiverged, discriminator_accuracy, gan_loss
-from .kinds import KINDS, KindSpec, TrainData, frequency_pair_data, occupancy_data, scaled_sdf_data
+from .kinds import KIND_SPECS, KindSpec, TrainData, frequency_pair_data, occupancy_data, scaled_sdf_data
 from .loop import TrainingDataError, TrainResult, run_seed, train, train_on_arrays
 from .runs import (
     LOG_COLUMNS,

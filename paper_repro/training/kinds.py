@@ -1,9 +1,9 @@
-"""What differs between the three trainable models: :data:`KINDS` (paper Sec. 4.3).
+"""How each model kind trains: :data:`KIND_SPECS` (paper Sec. 4.3).
 
 One loop (:mod:`paper_repro.training.loop`) trains the LFG, the HFG and the voxel 3D-GAN
-baseline. What differs between them is stated once, here, as a :class:`KindSpec`: how the
-dataset becomes training tensors, whether the generator is fed a latent ``z`` or the
-low-frequency field, and the weight of the HFG's L1 term.
+baseline. The kinds are :data:`paper_repro.kinds.KINDS` (which of them is fed a latent ``z``
+or the low-frequency field, the weight of the HFG's L1 term); what training adds is stated
+once, here, as a :class:`KindSpec`: how the dataset becomes training tensors.
 
 ========  ====================================  ================  ========================
 kind      real sample ``x`` (B, 1, R, R, R)     generator input   discriminator scores
@@ -28,12 +28,13 @@ import torch
 
 from ..config import Profile
 from ..geometry import scale_sdf
+from ..kinds import KINDS, Kind
 from ..spectral import split
 
 __all__ = [
     "TrainData",
     "KindSpec",
-    "KINDS",
+    "KIND_SPECS",
     "scaled_sdf_data",
     "frequency_pair_data",
     "occupancy_data",
@@ -86,34 +87,38 @@ def occupancy_data(fields: np.ndarray, profile: Profile) -> TrainData:
     return TrainData(_as_batch((np.asarray(fields) > 0).astype(np.float32)))
 
 
-def _no_l1(profile: Profile) -> float:
-    return 0.0
-
-
 @dataclass(frozen=True)
 class KindSpec:
     """What distinguishes one model's training from another's; the loop is shared.
 
     Attributes
     ----------
-    name : the key in :data:`KINDS`; :meth:`~paper_repro.config.Profile.train_for` gives the
-        optimisation settings of that name (the voxel baseline's differ).
+    kind : the model kind (:data:`paper_repro.kinds.KINDS`).
     make_data : raw SDF fields (N, R, R, R) float32 -> :class:`TrainData`.
-    z_dim : latent size of a generator fed ``z``; None for the conditional HFG, which is fed
-        :attr:`TrainData.cond` and whose discriminator scores ``(cond, x)`` pairs.
-    l1_lambda : weight of ``mean |G(cond) - real|`` in the generator loss.
     """
 
-    name: str
+    kind: Kind
     make_data: Callable[[np.ndarray, Profile], TrainData]
-    z_dim: Callable[[Profile], int] | None
-    l1_lambda: Callable[[Profile], float] = _no_l1
+
+    @property
+    def name(self) -> str:
+        """The kind's name; :meth:`~paper_repro.config.Profile.train_for` gives the optimisation
+        settings of that name (the voxel baseline's differ)."""
+        return self.kind.name
+
+    @property
+    def z_dim(self) -> Callable[[Profile], int | None] | None:
+        """Latent size of a generator fed ``z``; None for the conditional HFG, which is fed
+        :attr:`TrainData.cond` and whose discriminator scores ``(cond, x)`` pairs."""
+        return self.kind.z_dim if self.kind.latent else None
+
+    def l1_lambda(self, profile: Profile) -> float:
+        """Weight of ``mean |G(cond) - real|`` in the generator loss."""
+        return self.kind.l1_lambda(profile)
 
 
-#: The three trainable models.
-KINDS: dict[str, KindSpec] = {
-    "lfg": KindSpec("lfg", scaled_sdf_data, z_dim=lambda p: p.lfg.z_dim),
-    "hfg": KindSpec("hfg", frequency_pair_data, z_dim=None, l1_lambda=lambda p: p.train.l1_lambda),
-    "voxel": KindSpec("voxel", occupancy_data, z_dim=lambda p: p.voxel.z_dim),
-}
+_MAKE_DATA = {"lfg": scaled_sdf_data, "hfg": frequency_pair_data, "voxel": occupancy_data}
+
+#: kind name -> how that kind trains, for every kind of :data:`paper_repro.kinds.KINDS`.
+KIND_SPECS: dict[str, KindSpec] = {name: KindSpec(kind, _MAKE_DATA[name]) for name, kind in KINDS.items()}
 

@@ -44,7 +44,8 @@ from .checkpoint import (
 )
 from .devices import DistContext, barrier, distributed
 from .gan import StepStats, Trainer, TrainingDiverged
-from .kinds import KINDS, KindSpec
+from ..kinds import check_kind
+from .kinds import KIND_SPECS, KindSpec
 from ..provenance import write_config
 from .runs import RunLog, check_run_start, run_folder_lock
 
@@ -109,7 +110,7 @@ def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_d
 
     Parameters
     ----------
-    kind : a key of :data:`~paper_repro.training.kinds.KINDS`.
+    kind : a key of :data:`paper_repro.kinds.KINDS`.
     profile : a :class:`~paper_repro.config.Profile` or a profile name / YAML path.
     fields : (N, R, R, R) float32 raw signed distances (positive inside), ``R =
         profile.data.resolution``, in the frame of :mod:`paper_repro.grid`.
@@ -149,9 +150,7 @@ def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_d
     OSError
         writing a checkpoint failed (disk full); the previous checkpoint is intact.
     """
-    spec = KINDS.get(kind)
-    if spec is None:
-        raise ValueError(f"unknown model kind {kind!r} (known: {', '.join(KINDS)})")
+    spec = KIND_SPECS[check_kind(kind).name]
     profile = _resolve_profile(profile, steps)
     fields = np.asarray(fields, dtype=np.float32)
     r = profile.data.resolution
@@ -304,8 +303,7 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
         failed; plus everything :func:`train_on_arrays` raises. The run folder, the device
         and the kind are checked before the dataset is built or loaded.
     """
-    if kind not in KINDS:
-        raise ValueError(f"unknown model kind {kind!r} (known: {', '.join(KINDS)})")
+    check_kind(kind)
     profile = _resolve_profile(profile, steps)
     out_dir = Path(out_dir) if out_dir is not None else run_dir(profile.name, category, kind)
     _check_out_dir(out_dir, resume, overwrite)

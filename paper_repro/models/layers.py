@@ -1,12 +1,12 @@
-"""What a network does, recorded from one forward pass: the stages drawn as paper Figs. 1 and 2.
+"""What a network does, recorded from one forward pass: the layers drawn as paper Figs. 1 and 2.
 
-:func:`record_stages` runs one forward pass through a network with forward hooks on its
-layers and returns what each layer did (:class:`Stage`: layer, kernel, stride, per-sample
-input and output shape, the norms and activations around it, and which earlier stages feed
-it, so a U-Net's skip connections are recorded, not assumed). :func:`network_stages` does so
+:func:`record_layers` runs one forward pass through a network with forward hooks on its
+modules and returns what each layer did (:class:`Layer`: operation, kernel, stride, per-sample
+input and output shape, the norms and activations around it, and which earlier layers feed
+it, so a U-Net's skip connections are recorded, not assumed). :func:`network_layers` does so
 for the pair :func:`paper_repro.models.build_models` builds for a profile
 (:func:`record_networks` also counts their parameters); :func:`skip_connections`,
-:func:`receptive_field` and :func:`shape_label` read the stages.
+:func:`receptive_field` and :func:`shape_label` read the layers.
 :mod:`paper_repro.figures.architecture` draws them.
 """
 
@@ -20,13 +20,15 @@ import torch.nn as nn
 from torch.overrides import TorchFunctionMode
 
 from ..config import Profile
+from ..kinds import check_kind
+from .build import build_models, count_parameters
 from .lfg import sample_z
 
 __all__ = [
-    "Stage",
-    "record_stages",
+    "Layer",
+    "record_layers",
     "record_networks",
-    "network_stages",
+    "network_layers",
     "skip_connections",
     "receptive_field",
     "shape_label",
@@ -34,25 +36,25 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class Stage:
+class Layer:
     """One layer of a network as one forward pass ran it, with the ops grouped around it.
 
     Attributes
     ----------
     name : qualified name of the layer in the network (``"ups.0.0"``, ``"encoder.2.0"``).
-    layer : ``"linear"``, ``"conv"`` or ``"up-conv"`` (a transposed convolution).
+    op : ``"linear"``, ``"conv"`` or ``"up-conv"`` (a transposed convolution).
     in_shape, out_shape : per-sample shapes (batch dropped), ``(C, D, H, W)`` for fields or
-        ``(n,)`` for vectors: the input of the stage's first op and the output of its last.
+        ``(n,)`` for vectors: the input of the layer's first op and the output of its last.
     kernel, stride : of a convolution (cubic: one number each); None for a linear layer.
-    ops : what the stage applies, in order, e.g. ``("concat", "ReLU", "up-conv 4³/2", "BN")``;
+    ops : what the layer applies, in order, e.g. ``("concat", "ReLU", "up-conv 4³/2", "BN")``;
         ``"concat"``, ``"reshape"`` and ``"flatten"`` name wiring between modules.
-    sources : indices of earlier stages whose outputs make up the input, concatenated along
+    sources : indices of earlier layers whose outputs make up the input, concatenated along
         channels in this order (empty: only network inputs).
     args : indices of the network's forward arguments that feed the input directly.
     """
 
     name: str
-    layer: str
+    op: str
     in_shape: tuple[int, ...]
     out_shape: tuple[int, ...]
     kernel: int | None
@@ -64,14 +66,14 @@ class Stage:
     @property
     def label(self) -> str:
         """The layer alone: ``"up-conv 5³/2"``, ``"conv 3³/1"`` or ``"linear"``."""
-        return _layer_label(self.layer, self.kernel, self.stride)
+        return _layer_label(self.op, self.kernel, self.stride)
 
 
-def _layer_label(layer: str, kernel: int | None, stride: int | None) -> str:
-    return layer if kernel is None else f"{layer} {kernel}³/{stride}"
+def _layer_label(op: str, kernel: int | None, stride: int | None) -> str:
+    return op if kernel is None else f"{op} {kernel}³/{stride}"
 
 
-def _layer_kind(module: nn.Module) -> str | None:
+def _layer_op(module: nn.Module) -> str | None:
     if isinstance(module, nn.ConvTranspose3d):
         return "up-conv"
     if isinstance(module, nn.Conv3d):
@@ -116,7 +118,7 @@ class _Provenance(TorchFunctionMode):
     """Carries "which recorded op produced this tensor" through every torch function call.
 
     ``producers`` maps ``id(tensor)`` to the producer ids of its inputs, in argument order, so
-    a ``torch.cat`` of two stage outputs lists both and a ``view`` keeps its input's producer.
+    a ``torch.cat`` of two layer outputs lists both and a ``view`` keeps its input's producer.
     Every mapped tensor is kept alive in ``keep`` so that its ``id`` is never reused.
     """
 
@@ -151,14 +153,14 @@ def _parent(name: str) -> str:
     return name.rsplit(".", 1)[0] if "." in name else ""
 
 
-def record_stages(module: nn.Module, *inputs: torch.Tensor) -> list[Stage]:
-    """The stages of ``module`` as one forward pass on ``inputs`` runs them.
+def record_layers(module: nn.Module, *inputs: torch.Tensor) -> list[Layer]:
+    """The layers of ``module`` as one forward pass on ``inputs`` runs them.
 
-    Every ``Linear``, ``Conv3d`` and ``ConvTranspose3d`` starts a stage; each other leaf
+    Every ``Linear``, ``Conv3d`` and ``ConvTranspose3d`` starts a layer; each other leaf
     module (norm, activation, dropout) joins the layer of its own container that follows
     it (the decoder's ReLU before its up-convolution), or else the layer before it.
     Concatenations and reshapes between modules are found by following tensors through
-    every torch call, so the stages list which earlier stages feed each one.
+    every torch call, so the layers list which earlier layers feed each one.
 
     Parameters
     ----------
@@ -168,7 +170,7 @@ def record_stages(module: nn.Module, *inputs: torch.Tensor) -> list[Stage]:
 
     Returns
     -------
-    list of :class:`Stage`, in execution order.
+    list of :class:`Layer`, in execution order.
     """
     calls: list[_Call] = []
     pending: dict[int, tuple[tuple[int, ...], tuple[int, ...]]] = {}
@@ -200,28 +202,28 @@ def record_stages(module: nn.Module, *inputs: torch.Tensor) -> list[Stage]:
     return _group(calls)
 
 
-def _group(calls: list[_Call]) -> list[Stage]:
-    """Group leaf calls into stages, one per layer (see :func:`record_stages`)."""
-    layers = [i for i, c in enumerate(calls) if _layer_kind(c.module) is not None]
-    if not layers:
+def _group(calls: list[_Call]) -> list[Layer]:
+    """Group leaf calls into layers, one per Linear or convolution (see :func:`record_layers`)."""
+    heads = [i for i, c in enumerate(calls) if _layer_op(c.module) is not None]
+    if not heads:
         raise ValueError("the network has no Linear, Conv3d or ConvTranspose3d layer to draw")
     owner = {}
     for i, c in enumerate(calls):
-        if i in layers:
+        if i in heads:
             owner[i] = i
             continue
-        nxt = next((j for j in layers if j > i), None)
-        prev = next((j for j in reversed(layers) if j < i), None)
+        nxt = next((j for j in heads if j > i), None)
+        prev = next((j for j in reversed(heads) if j < i), None)
         owner[i] = nxt if nxt is not None and (prev is None or _parent(calls[nxt].name) == _parent(c.name)) else prev
-    stage_of = {j: k for k, j in enumerate(layers)}
-    stages: list[Stage] = []
-    for j in layers:
+    layer_of = {j: k for k, j in enumerate(heads)}
+    layers: list[Layer] = []
+    for j in heads:
         members = [i for i in range(len(calls)) if owner[i] == j]
         first = calls[members[0]]
-        sources = tuple(dict.fromkeys(stage_of[owner[p]] for p in first.producers if p >= 0))
+        sources = tuple(dict.fromkeys(layer_of[owner[p]] for p in first.producers if p >= 0))
         args = tuple(-1 - p for p in first.producers if p < 0)
         ops: list[str] = []
-        feeds = [stages[s].out_shape for s in sources]
+        feeds = [layers[s].out_shape for s in sources]
         if len(sources) + len(args) > 1:
             ops.append("concat")
         elif len(feeds) == 1 and feeds[0] != first.in_shape:
@@ -230,11 +232,11 @@ def _group(calls: list[_Call]) -> list[Stage]:
             c = calls[i]
             if k and calls[members[k - 1]].out_shape != c.in_shape:
                 ops.append("flatten" if len(c.in_shape) == 1 else "reshape")
-            kind = _layer_kind(c.module)
-            ops.append(_op_label(c.module) if kind is None else _layer_label(kind, *_geometry(c.module)))
-        stages.append(Stage(calls[j].name, _layer_kind(calls[j].module), first.in_shape, calls[members[-1]].out_shape,
+            op = _layer_op(c.module)
+            ops.append(_op_label(c.module) if op is None else _layer_label(op, *_geometry(c.module)))
+        layers.append(Layer(calls[j].name, _layer_op(calls[j].module), first.in_shape, calls[members[-1]].out_shape,
                             *_geometry(calls[j].module), tuple(ops), sources, args))
-    return stages
+    return layers
 
 
 def _geometry(module: nn.Module) -> tuple[int | None, int | None]:
@@ -244,23 +246,22 @@ def _geometry(module: nn.Module) -> tuple[int | None, int | None]:
     return _cubic(module.kernel_size), _cubic(module.stride)
 
 
-#: Forward arguments of each kind's (generator, discriminator): a latent ``"z"`` or a ``"field"``.
-_INPUTS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "lfg": (("z",), ("field",)),
-    "voxel": (("z",), ("field",)),
-    "hfg": (("field",), ("field", "field")),  # low -> high; (low, high) -> patch logits
-}
-
-
 def _example_inputs(kind: str, role: str, profile: Profile) -> tuple[torch.Tensor, ...]:
-    """Forward arguments of one sample: a latent ``(1, z_dim)`` or fields ``(1, 1, R, R, R)``."""
+    """Forward arguments of one sample: a latent ``(1, z_dim)`` or fields ``(1, 1, R, R, R)``.
+
+    A latent generator maps ``z`` to a field, its discriminator scores a field; the HFG maps
+    ``low`` to ``high`` and its discriminator scores ``(low, high)`` pairs.
+    """
     r = profile.data.resolution
-    return tuple(sample_z(1, getattr(profile, kind).z_dim, seed=0) if name == "z" else torch.zeros(1, 1, r, r, r)
-                 for name in _INPUTS[kind][0 if role == "generator" else 1])
+    spec = check_kind(kind)
+    if role == "generator" and spec.latent:
+        return (sample_z(1, spec.z_dim(profile), seed=0),)
+    pair = role == "discriminator" and not spec.latent
+    return tuple(torch.zeros(1, 1, r, r, r) for _ in range(2 if pair else 1))
 
 
-def record_networks(kind: str, profile: Profile) -> tuple[dict[str, list[Stage]], dict[str, int]]:
-    """The recorded stages and the parameter counts of ``build_models(kind, profile)``.
+def record_networks(kind: str, profile: Profile) -> tuple[dict[str, list[Layer]], dict[str, int]]:
+    """The recorded layers and the parameter counts of ``build_models(kind, profile)``.
 
     The networks are built on a forked RNG, so recording leaves torch's global RNG as it was
     (a notebook that trains next draws the same numbers with or without a figure of them).
@@ -273,41 +274,38 @@ def record_networks(kind: str, profile: Profile) -> tuple[dict[str, list[Stage]]
 
     Returns
     -------
-    stages : ``{"generator": [Stage, ...], "discriminator": [Stage, ...]}``.
+    layers : ``{"generator": [Layer, ...], "discriminator": [Layer, ...]}``.
     parameters : ``{"generator": n, "discriminator": n}``, scalar parameters of each network.
     """
-    # The package's registry; imported here because the package imports this module.
-    from . import build_models, count_parameters
-
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(0)
         nets = dict(zip(("generator", "discriminator"), build_models(kind, profile)))
-    stages = {role: record_stages(net, *_example_inputs(kind, role, profile)) for role, net in nets.items()}
-    return stages, {role: count_parameters(net) for role, net in nets.items()}
+    layers = {role: record_layers(net, *_example_inputs(kind, role, profile)) for role, net in nets.items()}
+    return layers, {role: count_parameters(net) for role, net in nets.items()}
 
 
-def network_stages(kind: str, profile: Profile) -> dict[str, list[Stage]]:
-    """The recorded stages of the ``(generator, discriminator)`` that ``build_models`` gives:
-    ``{"generator": [Stage, ...], "discriminator": [Stage, ...]}``, the first half of
+def network_layers(kind: str, profile: Profile) -> dict[str, list[Layer]]:
+    """The recorded layers of the ``(generator, discriminator)`` that ``build_models`` gives:
+    ``{"generator": [Layer, ...], "discriminator": [Layer, ...]}``, the first half of
     :func:`record_networks` (same parameters)."""
     return record_networks(kind, profile)[0]
 
 
-def skip_connections(stages: Sequence[Stage]) -> list[tuple[int, int]]:
-    """``(from, to)`` stage indices of every connection that skips ahead: a source of stage
-    ``to`` other than the stage just before it."""
-    return [(s, k) for k, st in enumerate(stages) for s in st.sources if s != k - 1]
+def skip_connections(layers: Sequence[Layer]) -> list[tuple[int, int]]:
+    """``(from, to)`` layer indices of every connection that skips ahead: a source of layer
+    ``to`` other than the layer just before it."""
+    return [(s, k) for k, layer in enumerate(layers) for s in layer.sources if s != k - 1]
 
 
-def receptive_field(stages: Sequence[Stage]) -> int:
+def receptive_field(layers: Sequence[Layer]) -> int:
     """Side, in input cells, of the cube one output cell of a chain of convolutions sees:
     ``1 + sum_i (k_i - 1) * prod_{j < i} s_j``."""
     side, jump = 1, 1
-    for st in stages:
-        if st.kernel is None:
-            raise ValueError(f"stage {st.name!r} is not a convolution")
-        side += (st.kernel - 1) * jump
-        jump *= st.stride
+    for layer in layers:
+        if layer.kernel is None:
+            raise ValueError(f"layer {layer.name!r} is not a convolution")
+        side += (layer.kernel - 1) * jump
+        jump *= layer.stride
     return side
 
 
