@@ -43,6 +43,7 @@ __all__ = [
     "PROFILES",
     "load_profile",
     "override_profile",
+    "require_profile",
     "profile_from_dict",
     "profile_to_dict",
 ]
@@ -405,6 +406,22 @@ def load_profile(name_or_path: str | Path, **overrides: Any) -> Profile:
         return profile_from_dict(values, name=path.stem)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+
+
+def require_profile(profile: Any) -> Profile:
+    """``profile`` if it is a :class:`Profile`. Library functions take the resolved object; a
+    name or a YAML path becomes one once, at the edge (the command line, a notebook), with
+    :func:`load_profile`.
+
+    Raises
+    ------
+    TypeError
+        for anything else, e.g. a profile name.
+    """
+    if not isinstance(profile, Profile):
+        raise TypeError(f"expected a Profile, got {profile!r}: resolve a profile name or YAML path once, "
+                        "with paper_repro.config.load_profile, and pass the object")
+    return profile
 
 
 def override_profile(profile: Profile, overrides: Mapping[str, Any]) -> Profile:

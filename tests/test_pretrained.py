@@ -120,7 +120,7 @@ def voxel_run(scratch):
 
 
 def test_ensure_trained_resumes_an_unfinished_run(voxel_run):
-    train("voxel", "smoke", "chair", voxel_run, steps=2, progress=False)  # stopped halfway
+    train("voxel", load_profile("smoke"), "chair", voxel_run, steps=2, progress=False)  # stopped halfway
     first_rows = (voxel_run / LOG_NAME).read_text().splitlines()
     assert pretrained.ensure_trained("voxel", load_profile("smoke"), "chair", progress=False) == voxel_run
     assert load_checkpoint(voxel_run / CHECKPOINT_NAME)["step"] == load_profile("smoke").train.steps == 4

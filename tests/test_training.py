@@ -413,8 +413,9 @@ def test_two_process_torchrun_run_agrees_across_ranks(tmp_path, fields):
     out = tmp_path / "run"
     (tmp_path / "run.py").write_text(
         "import numpy as np\n"
+        "from paper_repro.config import load_profile\n"
         "from paper_repro.training import train_on_arrays\n"
-        f"train_on_arrays('lfg', {str(tmp_path / 'profile.yaml')!r}, np.load({str(tmp_path / 'fields.npy')!r}), "
+        f"train_on_arrays('lfg', load_profile({str(tmp_path / 'profile.yaml')!r}), np.load({str(tmp_path / 'fields.npy')!r}), "
         f"{str(out)!r}, category='chair', manifest_hash='test', steps=6, progress=False, device='cpu')\n"
     )
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO_ROOT)}

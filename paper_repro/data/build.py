@@ -72,7 +72,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .. import geometry, grid, paths
-from ..config import CATEGORIES, DataConfig, Profile, check_category, load_profile
+from ..config import CATEGORIES, DataConfig, Profile, check_category, require_profile
 from ..io import atomic_path, atomic_save_npy, atomic_write_json
 from ..locks import check_writable, folder_lock
 from ..parallel import default_workers, worker_pool
@@ -91,7 +91,7 @@ from .dataset import (
     DatasetError,
     content_hash,
     load_split,
-    sample_rows,
+    spot_check_rows,
 )
 
 __all__ = ["ClassReport", "BuildReport", "build_dataset", "ensure_dataset"]
@@ -264,7 +264,7 @@ def _merge(plan: ClassPlan, records: list[dict]) -> dict:
         bounds[name] = [start, start + n]
         start += n
     digest, sampled = hashlib.sha256(), hashlib.sha256()
-    spot = sample_rows(len(ordered))
+    spot = spot_check_rows(len(ordered))
     spot_set = set(spot)
     out = plan.class_dir / paths.SDF_NAME
     with atomic_path(out) as tmp:
@@ -501,7 +501,7 @@ def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: i
     return reports
 
 
-def ensure_dataset(profile: Profile | str, categories: Sequence[str] | None = None, root: str | Path | None = None,
+def ensure_dataset(profile: Profile, categories: Sequence[str] | None = None, root: str | Path | None = None,
                    workers: int | None = None, progress: bool = True) -> Path:
     """The dataset folder a profile trains on, built first if needed.
 
@@ -520,9 +520,7 @@ def ensure_dataset(profile: Profile | str, categories: Sequence[str] | None = No
     DatasetError
         a class that cannot be built and has not been built, or classes of different sources.
     """
-    if not isinstance(profile, Profile):
-        profile = load_profile(profile)
-    data = profile.data
+    data = require_profile(profile).data
     categories = [check_category(c) for c in (CATEGORIES if categories is None else categories)]
     buildable = procedural.GENERATORS if data.source == "procedural" else shapenet.SYNSETS
     own = [c for c in categories if data.source == "meshes" or c not in buildable]

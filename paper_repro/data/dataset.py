@@ -37,7 +37,7 @@ __all__ = [
     "DatasetMissingError",
     "canonical_hash",
     "content_hash",
-    "sample_rows",
+    "spot_check_rows",
     "rows_sha256",
     "load_manifest",
     "load_split",
@@ -51,7 +51,7 @@ SPLITS = ("train", "val", "test")
 UNHASHED = ("manifest_hash", "provenance", "identity", "integrity")
 
 #: Rows hashed for the cheap check on every load (evenly spaced, first and last included).
-SAMPLE_ROWS = 16
+SPOT_CHECK_ROWS = 16
 
 
 class DatasetError(ReproError, ValueError):
@@ -72,11 +72,12 @@ def content_hash(manifest: dict) -> str:
     return canonical_hash({k: v for k, v in manifest.items() if k not in UNHASHED})
 
 
-def sample_rows(n: int) -> list[int]:
-    """The rows of an ``n``-row array that the cheap check hashes (sorted, unique)."""
+def spot_check_rows(n: int) -> list[int]:
+    """The rows of an ``n``-row array that the cheap check hashes (sorted, unique; the manifest
+    keeps them under ``integrity["sample_rows"]``)."""
     if n <= 0:
         return []
-    return sorted({int(round(i)) for i in np.linspace(0, n - 1, min(n, SAMPLE_ROWS))})
+    return sorted({int(round(i)) for i in np.linspace(0, n - 1, min(n, SPOT_CHECK_ROWS))})
 
 
 def rows_sha256(array: np.ndarray, rows: list[int]) -> str:

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..config import ConfigError, Profile, load_profile, profile_to_dict
+from ..config import ConfigError, Profile, profile_to_dict, require_profile
 from ..data import ensure_dataset, load_manifest, load_split
 from ..errors import ReproError
 from ..locks import check_writable
@@ -85,9 +85,8 @@ def run_seed(seed: int, category: str, kind: str) -> int:
     return int.from_bytes(digest[:6], "little")
 
 
-def _resolve_profile(profile: Profile | str | os.PathLike, steps: int | None) -> Profile:
-    if not isinstance(profile, Profile):
-        profile = load_profile(profile)
+def _resolve_profile(profile: Profile, steps: int | None) -> Profile:
+    profile = require_profile(profile)
     if steps is not None:
         if steps < 0:
             raise ConfigError(f"steps must be >= 0, got {steps}")
@@ -101,7 +100,7 @@ def _check_out_dir(out_dir: Path, resume: bool, overwrite: bool) -> None:
     check_run_start(out_dir, resume=resume, overwrite=overwrite)
 
 
-def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_dir: str | os.PathLike, *,
+def train_on_arrays(kind: str, profile: Profile, fields: np.ndarray, out_dir: str | os.PathLike, *,
                     category: str = "", manifest_hash: str = "", device: str | torch.device | None = None,
                     resume: bool = False, steps: int | None = None, progress: bool = True,
                     overwrite: bool = False, deterministic: bool = False,
@@ -111,7 +110,7 @@ def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_d
     Parameters
     ----------
     kind : a key of :data:`paper_repro.kinds.KINDS`.
-    profile : a :class:`~paper_repro.config.Profile` or a profile name / YAML path.
+    profile : the resolved :class:`~paper_repro.config.Profile`.
     fields : (N, R, R, R) float32 raw signed distances (positive inside), ``R =
         profile.data.resolution``, in the frame of :mod:`paper_repro.grid`.
     out_dir : the run folder (checkpoint, exported weights, config, log).
@@ -270,7 +269,7 @@ def _load_dataset(dataset_dir: Path, category: str, resolution: int, truncation:
     return fields, manifest_hash
 
 
-def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.PathLike | None = None, *,
+def train(kind: str, profile: Profile, category: str, out_dir: str | os.PathLike | None = None, *,
           device: str | torch.device | None = None, resume: bool = False,
           dataset_dir: str | os.PathLike | None = None, data_root: str | os.PathLike | None = None,
           steps: int | None = None, progress: bool = True, overwrite: bool = False,
@@ -280,8 +279,8 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
     Parameters
     ----------
     kind : ``"lfg"``, ``"hfg"`` or ``"voxel"``.
-    profile : a :class:`~paper_repro.config.Profile` or a profile name (``smoke``, ``cpu``,
-        ``paper``) or YAML path.
+    profile : the resolved :class:`~paper_repro.config.Profile`
+        (:func:`~paper_repro.config.load_profile` of ``smoke``, ``cpu``, ``paper`` or a YAML path).
     category : shape class: a procedural class (:data:`~paper_repro.config.CATEGORIES`), or one
         built from your own meshes (``paper-repro data --source meshes``).
     out_dir : the run folder; default :func:`paper_repro.paths.run_dir`
