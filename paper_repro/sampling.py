@@ -33,13 +33,9 @@ Example
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
-import os
-import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
@@ -49,14 +45,10 @@ from torch import nn
 from .config import Profile, override_profile
 from .errors import ReproError
 from .grid import SYMMETRY_AXIS
-from .io import atomic_path, atomic_save_npy, atomic_write_json
-from .locks import make_folder
-from .mesh import MESH_FORMATS, EmptySurfaceError, export_mesh, field_to_mesh, voxels_to_mesh
+from .mesh import field_to_mesh, voxels_to_mesh
 from .models.lfg import sample_z
-from .paths import LATENTS_NAME, SAMPLES_MANIFEST_NAME, checkpoint_dir
-from .provenance import git_revision
 from .spectral import lowpass
-from .training import CheckpointError, CheckpointNotFoundError, load_generator, resolve_device
+from .training import CheckpointError, load_generator, resolve_device
 
 __all__ = [
     "SYMMETRY_MODES",
@@ -72,11 +64,8 @@ __all__ = [
     "check_at_least",
     "Sampler",
     "VoxelSampler",
-    "resolve_checkpoints",
-    "check_outputs",
     "SAMPLING_SECTIONS",
     "check_sampling_settings",
-    "write_samples",
 ]
 
 SYMMETRY_MODES = ("average", "copy", "none")
@@ -425,33 +414,7 @@ class VoxelSampler(_LatentSampler):
         return sampler
 
 
-# --------------------------------------------------------------------------- writing results
-def resolve_checkpoints(category: str, *, profile: str = "cpu", checkpoint: str | os.PathLike | None = None,
-                        lfg: str | os.PathLike | None = None, hfg: str | os.PathLike | None = None,
-                        representation: str = "sdf", use_hfg: bool = True) -> dict[str, Path | None]:
-    """Where each model of a run lives: ``{"lfg": ..., "hfg": ...}`` or ``{"voxel": ...}``.
-
-    ``checkpoint`` is a category folder (``checkpoints/<profile>/<category>``, holding
-    ``lfg/``, ``hfg/``, ``voxel/``); without it the shipped ``checkpoints/<profile>/<category>``
-    is used (``profile`` is the profile's name). ``lfg`` / ``hfg`` name a model's folder or
-    file directly and win over both; ``representation="voxel"`` asks for the voxel baseline.
-
-    Raises :class:`~paper_repro.training.CheckpointNotFoundError` (a ``FileNotFoundError``)
-    for a model that is not there.
-    """
-    root = Path(checkpoint) if checkpoint is not None else checkpoint_dir(profile, category, "lfg").parent
-    if representation == "voxel":
-        return {"voxel": Path(lfg) if lfg is not None else root / "voxel"}
-    found = {"lfg": Path(lfg) if lfg is not None else root / "lfg", "hfg": None}
-    if use_hfg:
-        found["hfg"] = Path(hfg) if hfg is not None else root / "hfg"
-    for kind, path in found.items():
-        if path is not None and not path.exists():
-            hint = " (or pass --no-hfg for LFG-only samples)" if kind == "hfg" else ""
-            raise CheckpointNotFoundError(f"no {kind} checkpoint at {path}{hint}")
-    return found
-
-
+# --------------------------------------------------------------------------- sampling settings
 #: Profile sections that may change at sampling time (:meth:`Sampler.from_checkpoints`): the
 #: low-pass between the LFG and the HFG. Every other setting is fixed by the checkpoints.
 SAMPLING_SECTIONS = ("spectral",)
@@ -477,145 +440,3 @@ def check_sampling_settings(settings: dict, representation: str = "sdf") -> None
                 raise SamplingError(f"--set {section}.{key}: sampling can change only "
                                     f"{', '.join(s + '.*' for s in SAMPLING_SECTIONS)} of an LFG + HFG sampler; "
                                     "the networks' settings are the checkpoints'")
-
-
-#: Stages that :func:`write_samples` can mesh (``detail`` is a residual, not a shape).
-MESHABLE_STAGES = ("raw", "low", "final")
-
-
-def check_outputs(formats: Sequence[str], stages: Sequence[str], view, size: tuple[int, int]) -> None:
-    """Refuse, before anything is written, output settings that :func:`write_samples` would
-    fail on midway.
-
-    Parameters
-    ----------
-    formats : ``"png"`` and mesh formats of :data:`paper_repro.mesh.MESH_FORMATS`.
-    stages : a subset of :data:`MESHABLE_STAGES`.
-    view : a camera preset name of :data:`paper_repro.render.VIEWS` (or a ``View``).
-    size : (H, W) image size in pixels, both >= 1.
-
-    Raises
-    ------
-    SamplingError
-        naming the setting and what is allowed.
-    """
-    from .render import VIEWS
-
-    unknown = sorted(set(formats) - {"png", *MESH_FORMATS})
-    if unknown:
-        raise SamplingError(f"unknown output format {unknown[0]!r} (known: png, {', '.join(MESH_FORMATS)})")
-    bad_stages = sorted(set(stages) - set(MESHABLE_STAGES))
-    if bad_stages:
-        raise SamplingError(f"stage {bad_stages[0]!r} cannot be meshed (known: {', '.join(MESHABLE_STAGES)})")
-    if isinstance(view, str) and view not in VIEWS:
-        raise SamplingError(f"unknown view {view!r} (known: {', '.join(VIEWS)})")
-    if len(size) != 2 or min(size) < 1:
-        raise SamplingError(f"image size must be two positive pixel counts, got {tuple(size)}")
-
-
-def write_samples(
-    sampler: _LatentSampler,
-    z,
-    out_dir: str | os.PathLike,
-    *,
-    formats: Sequence[str] = ("obj", "png"),
-    stages: Sequence[str] = ("final",),
-    save_fields: bool = False,
-    mesh_kwargs: dict | None = None,
-    view: str = "three_quarter",
-    size: tuple[int, int] = (512, 512),
-    backend: str | None = None,
-    progress: bool = True,
-    meta: dict | None = None,
-) -> dict:
-    """Sample ``z`` and write, per sample ``i`` and stage ``s``: ``{i:03d}_{s}.{fmt}`` meshes,
-    ``{i:03d}_{s}.png`` renders and (``save_fields``) ``{i:03d}_{s}.npy`` fields for every
-    stage; plus ``z.npy`` and ``samples.json`` (settings, git revision, timings, empty surfaces).
-
-    Everything is written atomically. A sample whose field has no surface is listed under
-    ``"empty"`` in ``samples.json`` and gets no mesh or image. Returns that manifest.
-
-    The settings (:func:`check_outputs`), ``z`` and the renderer are checked before the first
-    file is written, so a bad setting leaves no partial output.
-    """
-    from tqdm import tqdm
-
-    check_outputs(formats, stages, view, size)
-    z = sampler.check_z(z)
-    if len(z) == 0:
-        raise SamplingError("z is empty: nothing to sample")
-    mesh_formats = [f for f in formats if f != "png"]
-    mesh_kwargs = dict(mesh_kwargs or {})
-    if sampler.representation == "voxel":
-        mesh_kwargs = {}  # cubes take no smoothing options
-    out = Path(out_dir)
-    empty: list[dict] = []
-    seconds = {"generate": 0.0, "mesh": 0.0, "render": 0.0}
-    with contextlib.ExitStack() as stack:
-        renderer = None
-        if "png" in formats:
-            from .render import Renderer
-
-            renderer = Renderer(size=size, backend=backend)  # no GL: fails here, before any output
-            stack.callback(renderer.close)
-        make_folder(out)
-        atomic_save_npy(out / LATENTS_NAME, z.numpy())
-        bar = tqdm(total=z.shape[0], desc="sampling", unit="shape", disable=not progress)
-        stack.callback(bar.close)
-        for start in range(0, z.shape[0], sampler.batch_size):
-            t0 = time.perf_counter()
-            batch = sampler.run(z[start : start + sampler.batch_size])
-            seconds["generate"] += time.perf_counter() - t0
-            for j in range(len(batch)):
-                i = start + j
-                if save_fields:
-                    for name in STAGES:
-                        field = batch.stage(name)
-                        if field is not None:
-                            atomic_save_npy(out / f"{i:03d}_{name}.npy", field[j])
-                for name in stages:
-                    if batch.stage(name) is None:
-                        continue
-                    t0 = time.perf_counter()
-                    try:
-                        mesh = batch.mesh(j, name, **mesh_kwargs)
-                    except EmptySurfaceError as exc:
-                        empty.append({"index": i, "stage": name, "reason": str(exc)})
-                        continue
-                    for fmt in mesh_formats:
-                        export_mesh(mesh, out / f"{i:03d}_{name}.{fmt}")
-                    seconds["mesh"] += time.perf_counter() - t0
-                    if renderer is not None:
-                        t0 = time.perf_counter()
-                        _save_png(out / f"{i:03d}_{name}.png", renderer.render(mesh, view))
-                        seconds["render"] += time.perf_counter() - t0
-                bar.update(1)
-    manifest = {
-        "kind": sampler.representation,
-        "n": int(z.shape[0]),
-        "symmetry": sampler.symmetry,
-        "profile": sampler.profile.name,
-        "resolution": sampler.profile.data.resolution,
-        "truncation": sampler.profile.data.truncation,
-        "spectral": dataclasses.asdict(sampler.profile.spectral) if sampler.representation == "sdf" else None,
-        "stages": list(stages),
-        "formats": list(formats),
-        "view": view,
-        "size": list(size),
-        "mesh": mesh_kwargs,
-        "device": str(sampler.device),
-        "git_revision": git_revision(),
-        "seconds": {k: round(v, 3) for k, v in seconds.items()},
-        "empty": empty,
-        "checkpoints": sampler.meta,
-        **dict(meta or {}),
-    }
-    atomic_write_json(out / SAMPLES_MANIFEST_NAME, manifest)
-    return manifest
-
-
-def _save_png(path: Path, image: np.ndarray) -> None:
-    from PIL import Image
-
-    with atomic_path(path) as tmp:
-        Image.fromarray(image).save(tmp, format="PNG")

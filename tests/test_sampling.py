@@ -22,10 +22,9 @@ from paper_repro.sampling import (
     VoxelSampler,
     interpolate_latents,
     latent_arithmetic,
-    resolve_checkpoints,
     symmetrize,
-    write_samples,
 )
+from paper_repro.sample_files import resolve_checkpoints, write_samples
 from paper_repro.spectral import lowpass
 
 SMOKE = load_profile("smoke")  # 16^3, z_dim 16, cutoff 2
@@ -245,13 +244,13 @@ def test_command_line_set_changes_the_low_pass_only(category_dir, tmp_path, caps
 
 
 def test_cli_spells_the_settings_of_the_library():
-    from paper_repro import mesh, sampling
+    from paper_repro import mesh, sample_files, sampling
     from paper_repro.cli import sample as sample_cli
 
     assert sample_cli.SYMMETRY_MODES == sampling.SYMMETRY_MODES
     assert sample_cli.DEFAULT_SYMMETRY == sampling.DEFAULT_SYMMETRY == "copy"
     assert sample_cli.MESH_FORMATS == mesh.MESH_FORMATS
-    assert sample_cli.MESHABLE_STAGES == sampling.MESHABLE_STAGES
+    assert sample_cli.MESHABLE_STAGES == sample_files.MESHABLE_STAGES
 
 
 def test_write_samples_checks_settings_before_writing(tmp_path):

@@ -1,7 +1,7 @@
 """``paper-repro sample --category chair [--checkpoint DIR] --n 16 --out DIR ...``.
 
 A thin wrapper over :class:`paper_repro.sampling.Sampler` (or ``VoxelSampler``) and
-:func:`paper_repro.sampling.write_samples`. Every argument is checked before a checkpoint is
+:func:`paper_repro.sample_files.write_samples`. Every argument is checked before a checkpoint is
 loaded or a file written (counts, image size, view, formats, ``--out``, ``--device``); a
 missing, truncated or wrong checkpoint is a one-line error (exit status 2, see
 :mod:`paper_repro.cli`), and no partial output is left. ``--set spectral.KEY=VALUE`` changes
@@ -24,7 +24,7 @@ HELP = "sample shapes from trained models: fields, meshes, PNGs"
 SYMMETRY_MODES = ("average", "copy", "none")  # paper_repro.sampling.SYMMETRY_MODES
 DEFAULT_SYMMETRY = "copy"  # paper_repro.sampling.DEFAULT_SYMMETRY
 MESH_FORMATS = ("obj", "ply", "stl", "glb")  # paper_repro.mesh.MESH_FORMATS
-MESHABLE_STAGES = ("raw", "low", "final")  # paper_repro.sampling.MESHABLE_STAGES
+MESHABLE_STAGES = ("raw", "low", "final")  # paper_repro.sample_files.MESHABLE_STAGES
 
 
 def _csv(choices: Sequence[str]) -> Callable[[str], list[str]]:
@@ -79,15 +79,8 @@ def run(args: argparse.Namespace) -> int:
     """``paper-repro sample``: check every argument, load the generators, write the samples."""
     from ..locks import check_writable
     from ..paths import samples_dir
-    from ..sampling import (
-        Sampler,
-        VoxelSampler,
-        check_at_least,
-        check_outputs,
-        check_sampling_settings,
-        resolve_checkpoints,
-        write_samples,
-    )
+    from ..sample_files import check_outputs, resolve_checkpoints, write_samples
+    from ..sampling import Sampler, VoxelSampler, check_at_least, check_sampling_settings
     from ..training import resolve_device
 
     for flag, value, least in (("--n", args.n, 1), ("--batch-size", args.batch_size, 1), ("--size", args.size, 1),
