@@ -73,19 +73,19 @@ def main(argv=None) -> int:
         results = evaluate(profile, [args.category], n=args.n, points=args.points, n_boot=args.boot,
                            device=args.device, out_dir=Path(out), progress=False)
         wall = time.perf_counter() - t0
-    entry = results["classes"][args.category]
+    entry = results.classes[args.category]
     report = {
-        "profile": args.profile, "category": args.category, "n_test": n_test, "n": entry["n"],
+        "profile": args.profile, "category": args.category, "n_test": n_test, "n": entry.n,
         "points": args.points, "n_boot": args.boot, "device": args.device,
-        "wall_s": wall, "timings_s": entry["timings"],
+        "wall_s": wall, "timings_s": entry.timings,
         "max_rss_before_mib": rss_before, "max_rss_after_mib": max_rss_mib(),
-        "tracemalloc_peak_mib": results["memory"].get("tracemalloc_peak_mib"),
+        "tracemalloc_peak_mib": results.memory.get("tracemalloc_peak_mib"),
         "torch_threads": torch.get_num_threads(), "machine": machine(),
     }
-    print(f"## evaluate: {args.profile} / {args.category}: {n_test} test shapes, {entry['n']} samples per row, "
-          f"{len(entry['rows'])} rows, {args.points} points, {args.boot} bootstrap replicates\n")
+    print(f"## evaluate: {args.profile} / {args.category}: {n_test} test shapes, {entry.n} samples per row, "
+          f"{len(entry.rows)} rows, {args.points} points, {args.boot} bootstrap replicates\n")
     print("| step | seconds |\n|---|---|")
-    for step, seconds in entry["timings"].items():
+    for step, seconds in entry.timings.items():
         print(f"| {step} | {seconds:.2f} |")
     print(f"| wall (evaluate call) | {wall:.2f} |\n")
     print(f"peak RSS: {rss_before:.0f} MiB before, {report['max_rss_after_mib']:.0f} MiB after the evaluation"

@@ -159,9 +159,10 @@ def run_dir(profile: str, category: str, kind: str) -> Path:
     return build_dir() / "runs" / profile / category / kind
 
 
-def samples_dir(profile: str, category: str, model: str) -> Path:
-    """Default output of ``paper-repro sample``: ``<build>/samples/<profile>/<class>/<model>``."""
-    return build_dir() / "samples" / profile / category / model
+def samples_dir(profile: str, category: str, representation: str) -> Path:
+    """Default output of ``paper-repro sample``: ``<build>/samples/<profile>/<class>/<representation>``
+    (``sdf``: LFG + HFG; ``voxel``: the baseline)."""
+    return build_dir() / "samples" / profile / category / representation
 
 
 def dataset_dir(source: str, resolution: int, root: Path | None = None, band: float | None = None) -> Path:
@@ -178,9 +179,9 @@ def shapenet_root() -> Path | None:
     return Path(value).resolve() if value else None
 
 
-def checkpoint_dir(profile: str, category: str, model: str, root: Path | None = None) -> Path:
-    """Folder of one trained model: ``checkpoints/<profile>/<category>/<model>``."""
-    return (Path(root) if root is not None else CHECKPOINTS_DIR) / profile / category / model
+def checkpoint_dir(profile: str, category: str, kind: str, root: Path | None = None) -> Path:
+    """Folder of one trained model: ``checkpoints/<profile>/<category>/<kind>``."""
+    return (Path(root) if root is not None else CHECKPOINTS_DIR) / profile / category / kind
 
 
 def repo_relative(path: str | os.PathLike) -> str:

@@ -19,6 +19,10 @@ from paper_repro.config import load_profile
 from paper_repro.data import ensure_dataset, load_split
 from paper_repro.evaluation import (
     METRICS,
+    EvaluationResult,
+    Interval,
+    ReferenceResult,
+    RowResult,
     MIN_SAMPLES,
     ROWS,
     RowSamples,
@@ -78,7 +82,7 @@ def core(scratch):
     rows = [RowSamples("train split", scale_sdf(train, TRUNCATION)), RowSamples("bad", spheres),
             RowSamples("half empty", empty), RowSamples("voxels", (spheres > 0).astype(np.float32), representation="voxel")]
     return evaluate_rows(rows, reference, truncation=TRUNCATION, cutoff=2, points=256, n_boot=100,
-                         train_fields=train, progress=False)
+                         train_fields=train, progress=False).to_json()
 
 
 def test_rows_metrics_intervals_bound_and_empty_samples(core):
@@ -138,7 +142,7 @@ def test_whole_shape_and_novelty_columns(core):
 def test_evaluate_rows_without_training_shapes_has_no_novelty(scratch):
     fields = np.asarray(load_split(ensure_dataset(SMOKE, ["chair"], progress=False), "chair", "all"))
     out = evaluate_rows([RowSamples("spheres", sphere_fields(3))], fields[:3], truncation=TRUNCATION, cutoff=2,
-                        points=64, n_boot=20, progress=False)
+                        points=64, n_boot=20, progress=False).to_json()
     assert out["reference"]["metrics"]["nearest_train_cd"] is None and out["reference"]["n_train"] == 0
     row = out["rows"]["spheres"]
     assert row["metrics"]["nearest_train_cd"] is None and row["metrics"]["largest_piece"]["estimate"] == 1.0
@@ -146,23 +150,28 @@ def test_evaluate_rows_without_training_shapes_has_no_novelty(scratch):
 
 def test_compare_rows_claims_only_what_the_intervals_support():
     def ci(est, low, high, n=20):
-        return {"estimate": est, "low": low, "high": high, "std": 0.0, "n": n, "n_reference": n}
+        return Interval(est, low, high, std=0.0, n=n, n_reference=n)
 
-    entry = {"reference": {"metrics": {"components": 3.0}}, "rows": {
-        "LFG + HFG": {"metrics": {"mmd_cd": ci(1.0, 0.9, 1.1), "cov_cd": ci(0.4, 0.3, 0.5),
-                                  "one_nna_cd": ci(0.6, 0.55, 0.65), "eikonal": ci(0.2, 0.1, 0.3, n=2),
-                                  "components": ci(2.5, 2.2, 2.8), "empty": None}},
-        "LFG raw": {"metrics": {"mmd_cd": ci(2.0, 1.8, 2.2), "cov_cd": ci(0.45, 0.35, 0.55),
-                                "one_nna_cd": ci(0.2, 0.15, 0.25), "eikonal": ci(0.9, 0.8, 1.0, n=2),
-                                "components": ci(1.0, 1.0, 1.2), "empty": ci(0.0, 0.0, 0.0)}},
-    }}
-    (c,) = compare_rows(entry, against=["LFG raw"])
+    def row(metrics):
+        return RowResult("sdf", 20, 0, (), metrics, per_sample=None, spectrum=None)
+
+    reference = ReferenceResult(20, 0, 20, 0, 0, {"components": 3.0})
+    rows = {
+        "LFG + HFG": row({"mmd_cd": ci(1.0, 0.9, 1.1), "cov_cd": ci(0.4, 0.3, 0.5),
+                          "one_nna_cd": ci(0.6, 0.55, 0.65), "eikonal": ci(0.2, 0.1, 0.3, n=2),
+                          "components": ci(2.5, 2.2, 2.8), "empty": None}),
+        "LFG raw": row({"mmd_cd": ci(2.0, 1.8, 2.2), "cov_cd": ci(0.45, 0.35, 0.55),
+                        "one_nna_cd": ci(0.2, 0.15, 0.25), "eikonal": ci(0.9, 0.8, 1.0, n=2),
+                        "components": ci(1.0, 1.0, 1.2), "empty": ci(0.0, 0.0, 0.0)}),
+    }
+    (c,) = compare_rows(rows, reference, against=["LFG raw"])
     # 1-NNA: 0.10 from 50 % against 0.30; components: nearer the test shapes' 3, though raw has fewer
-    assert c["better"] == ["MMD-CD", "1-NNA-CD", "components"]
-    assert c["worse"] == []
-    assert "COV-CD" in c["no clear difference"]
-    assert c["too few samples"] == ["Eikonal error"] and MIN_SAMPLES > 2
-    assert "no surface" in c["n/a"]
+    assert c.better == ("MMD-CD", "1-NNA-CD", "components")
+    assert c.worse == ()
+    assert "COV-CD" in c.unclear
+    assert c.too_few == ("Eikonal error",) and MIN_SAMPLES > 2
+    assert "no surface" in c.not_applicable
+    assert c.to_json()["no clear difference"] == list(c.unclear) and c.to_json()["n/a"] == list(c.not_applicable)
 
 
 # --------------------------------------------------------------------------- end to end
@@ -171,7 +180,8 @@ def test_evaluate_table_json_and_markdown(smoke_run, scratch):
     path = results_path("smoke")
     assert path == scratch / "results" / "smoke" / "evaluation.json"
     stored = json.loads(path.read_text())
-    assert stored == json.loads(json.dumps(results)), "the JSON is what evaluate returned"
+    assert stored == json.loads(json.dumps(results.to_json())), "the JSON is what evaluate returned"
+    assert EvaluationResult.from_json(stored) == results, "and reads back as the same record"
     entry = stored["classes"]["car"]
     assert stored["rows"] == list(ROWS) and sorted(entry["rows"]) == sorted(ROWS)
     assert entry["n"] == 6 and entry["reference"]["n_shapes"] == entry["dataset"]["n_test"]
@@ -188,7 +198,7 @@ def test_evaluate_table_json_and_markdown(smoke_run, scratch):
     assert stored["memory"]["max_rss_mib"] > 0 and entry["timings"]["total"] > 0
 
     md = path.with_name("evaluation.md").read_text()
-    assert md == evaluation_markdown(stored), "the Markdown is rendered from the JSON"
+    assert md == evaluation_markdown(EvaluationResult.from_json(stored)), "the Markdown is rendered from the JSON"
     table = [line for line in md.splitlines() if line.startswith("| ")]
     assert [line.split(" | ")[0][2:] for line in table[1:]] == list(ROWS)
     assert all(m.header in table[0] for m in METRICS)
@@ -196,7 +206,7 @@ def test_evaluate_table_json_and_markdown(smoke_run, scratch):
 
 
 def test_symmetry_row_is_the_symmetric_sampler(smoke_run):
-    folders = {k: v["folder"] for k, v in smoke_run["classes"]["car"]["checkpoints"].items()}
+    folders = {k: v["folder"] for k, v in smoke_run.classes["car"].checkpoints.items()}
     plain = Sampler.from_checkpoints(folders["lfg"], folders["hfg"], symmetry="none").sample(3, seed=0)
     sym = Sampler.from_checkpoints(folders["lfg"], folders["hfg"]).sample(3, seed=0)  # default symmetry
     np.testing.assert_allclose(symmetrize(plain.final, mode=DEFAULT_SYMMETRY), sym.final, atol=1e-5)
@@ -207,7 +217,7 @@ def test_load_or_evaluate_reuses_a_matching_result(smoke_run):
     stamp = path.stat().st_mtime_ns
     again = load_or_evaluate(SMOKE, ["car"], n=6, points=256, n_boot=50, progress=False)
     assert path.stat().st_mtime_ns == stamp, "same settings, same checkpoints: nothing recomputed"
-    assert again == json.loads(path.read_text())
+    assert again.to_json() == json.loads(path.read_text())
 
 
 def test_load_or_evaluate_recomputes_a_result_with_other_columns(smoke_run, tmp_path, monkeypatch):
@@ -219,7 +229,7 @@ def test_load_or_evaluate_recomputes_a_result_with_other_columns(smoke_run, tmp_
     path = results_path("smoke", tmp_path)
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps(stored))
-    assert load_or_evaluate(SMOKE, ["car"], **kwargs) == stored
+    assert load_or_evaluate(SMOKE, ["car"], **kwargs).to_json() == stored
     stored["metrics"] = stored["metrics"][:-1]  # written before a column was added
     path.write_text(json.dumps(stored))
     assert load_or_evaluate(SMOKE, ["car"], **kwargs) == "recomputed"

@@ -43,8 +43,7 @@ def run(args: argparse.Namespace) -> int:
     except FileNotFoundError as exc:  # a missing input file is the user's to fix: exit 2, as always
         print(f"paper-repro evaluate: error: {exc}", file=sys.stderr)
         return 2
-    for category, entry in results["classes"].items():
-        print(f"{category}: {entry['n']} samples per row, {entry['timings']['total']:.1f} s")
-    print(f"wrote {results['files']['json']} and {results['files']['markdown']} "
-          f"in {results['timings']['total']:.1f} s")
+    for category, entry in results.classes.items():
+        print(f"{category}: {entry.n} samples per row, {entry.timings['total']:.1f} s")
+    print(f"wrote {results.files['json']} and {results.files['markdown']} in {results.timings['total']:.1f} s")
     return 0

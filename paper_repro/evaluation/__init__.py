@@ -1,11 +1,15 @@
 """The ablation table (issue 6): every metric of :mod:`paper_repro.metrics`, for each model
 variant, against the held-out test split, with bootstrap confidence intervals.
 
-Two modules: :mod:`~paper_repro.evaluation.loop` samples the rows, runs the metrics and times
-them (:func:`evaluate`, :func:`load_or_evaluate`, :func:`sample_rows`, :func:`evaluate_rows`);
+In the order a run goes through them: :mod:`~paper_repro.evaluation.rows` draws the samples
+of every row (:data:`ROWS`, :func:`sample_rows`); :mod:`~paper_repro.evaluation.measure` runs
+the metrics on them and times them (:func:`evaluate_rows`);
 :mod:`~paper_repro.evaluation.report` defines the columns (:data:`METRICS`), the verdicts
-(:func:`compare_rows`) and the Markdown (:func:`evaluation_markdown`). The command line is
-:mod:`paper_repro.cli.evaluate`.
+(:func:`compare_rows`) and the Markdown (:func:`evaluation_markdown`);
+:mod:`~paper_repro.evaluation.loop` does all of it per class and writes the files
+(:func:`evaluate`, :func:`load_or_evaluate`). The results are the typed records of
+:mod:`~paper_repro.evaluation.records` (:class:`EvaluationResult`, whose ``to_json()`` is
+``evaluation.json``). The command line is :mod:`paper_repro.cli.evaluate`.
 
 What is compared
 ----------------
@@ -112,32 +116,37 @@ What the numbers say
 
 Outputs
 -------
-``<out>/<profile>/evaluation.json`` (the dict :func:`evaluate` returns: settings, git revision,
+``<out>/<profile>/evaluation.json`` (``to_json()`` of what :func:`evaluate` returns: settings, git revision,
 dataset and checkpoint provenance, timings, peak memory, every interval, spectra) and
 ``evaluation.md`` (:func:`evaluation_markdown`; names from :mod:`paper_repro.paths`), both written
 atomically. ``<out>`` defaults to :func:`paper_repro.paths.results_root`.
 
 Example
 -------
->>> results = evaluate("cpu", ["chair"], n_boot=200)        # doctest: +SKIP
->>> ci = results["classes"]["chair"]["rows"]["LFG + HFG"]["metrics"]["one_nna_cd"]  # doctest: +SKIP
->>> sorted(ci)                                                # doctest: +SKIP
-['estimate', 'high', 'low', 'n', 'n_reference', 'std']
+>>> from paper_repro.config import load_profile
+>>> results = evaluate(load_profile("cpu"), ["chair"], n_boot=200)          # doctest: +SKIP
+>>> ci = results.classes["chair"].rows["LFG + HFG"].metrics["one_nna_cd"]  # doctest: +SKIP
+>>> ci.low <= ci.estimate <= ci.high                                      # doctest: +SKIP
+True
 """
 
 from __future__ import annotations
 
-from .loop import (
-    MESH_SETTINGS,
-    ROWS,
-    VOXEL_THRESHOLD,
-    EvaluationError,
-    RowSamples,
-    evaluate,
-    evaluate_rows,
-    load_or_evaluate,
-    sample_rows,
+from .loop import EvaluationError, evaluate, load_or_evaluate
+from .measure import MESH_SETTINGS, VOXEL_THRESHOLD, evaluate_rows
+from .records import (
+    ClassResult,
+    Comparison,
+    EvaluationResult,
+    Interval,
+    PerSample,
+    ReferenceResult,
+    RowResult,
+    RowsResult,
+    Settings,
+    Spectrum,
 )
+from .rows import ROWS, RowSamples, file_sha256, sample_rows
 from .report import (
     ABLATED,
     METRIC_BY_KEY,
@@ -154,7 +163,8 @@ from .report import (
 from .monitor import QUALITY_COLUMNS, SET_COLUMNS, SURFACE_LEVELS, QualityMonitor, read_quality
 
 from .novelty import NOVELTY_ROW, novelty_pairs
-from . import loop, monitor, novelty, report
+from . import loop, measure, monitor, novelty, records, report, rows
 
 #: What the modules export, together.
-__all__ = [*loop.__all__, *monitor.__all__, *novelty.__all__, *report.__all__]
+__all__ = [*rows.__all__, *measure.__all__, *records.__all__, *report.__all__, *loop.__all__, *monitor.__all__,
+           *novelty.__all__]

@@ -1,8 +1,8 @@
 """The novelty figure's shapes: samples of one row beside their nearest training shapes.
 
 The evaluation records, per sample, its nearest shape of the training split and the Chamfer
-distance to it (``per_sample["nearest_train_index"]``, ``["nearest_train_cd"]``, indices into
-``load_split(dataset, category, "train")``). :func:`novelty_pairs` draws the same samples
+distance to it (:class:`~paper_repro.evaluation.records.PerSample`'s ``nearest_train_index``,
+indices into ``load_split(dataset, category, "train")``, and ``nearest_train_cd``). :func:`novelty_pairs` draws the same samples
 again (the profile the evaluation recorded, its seed and ``n``) and meshes both sides the way
 the evaluation meshed them.
 """
@@ -10,7 +10,6 @@ the evaluation meshed them.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
 
 import trimesh
 
@@ -18,7 +17,9 @@ from ..config import profile_from_dict
 from ..data import ensure_dataset, load_split
 from ..geometry import scale_sdf
 from ..mesh import field_to_mesh
-from .loop import MESH_SETTINGS, sample_rows
+from .measure import MESH_SETTINGS
+from .records import EvaluationResult
+from .rows import sample_rows
 
 __all__ = ["NOVELTY_ROW", "novelty_pairs"]
 
@@ -26,7 +27,7 @@ __all__ = ["NOVELTY_ROW", "novelty_pairs"]
 NOVELTY_ROW = "LFG + HFG + symmetry"
 
 
-def novelty_pairs(results: Mapping[str, Any], category: str, *, row: str = NOVELTY_ROW, count: int = 6,
+def novelty_pairs(results: EvaluationResult, category: str, *, row: str = NOVELTY_ROW, count: int = 6,
                   train: bool = False, dataset: str | Path | None = None
                   ) -> tuple[list[trimesh.Trimesh], list[trimesh.Trimesh], list[float], float | None]:
     """The first ``count`` samples of ``row`` that have a surface, with their nearest training shapes.
@@ -48,20 +49,20 @@ def novelty_pairs(results: Mapping[str, Any], category: str, *, row: str = NOVEL
         unit-cube units).
     test_distance : the test shapes' own median nearest-train distance, or None.
     """
-    profile = profile_from_dict(results["profile"])
-    entry = results["classes"][category]
-    per_sample = entry["rows"][row]["per_sample"]
-    picked = [i for i, j in enumerate(per_sample["nearest_train_index"]) if j is not None][:count]
-    reference = entry["reference"]["metrics"].get("nearest_train_cd")  # the test shapes' own median
+    profile = profile_from_dict(results.profile)
+    entry = results.classes[category]
+    per_sample = entry.rows[row].per_sample
+    picked = [i for i, j in enumerate(per_sample.nearest_train_index) if j is not None][:count]
+    reference = entry.reference.metrics.get("nearest_train_cd")  # the test shapes' own median
     test_distance = None if reference is None else float(reference)
     if not picked:
         return [], [], [], test_distance
     folder = Path(dataset) if dataset is not None else ensure_dataset(profile, [category], progress=False)
-    rows, _ = sample_rows(profile, category, entry["n"], seed=results["settings"]["seed"], train=train,
+    rows, _ = sample_rows(profile, category, entry.n, seed=results.settings.seed, train=train,
                           progress=False, dataset=folder)
     fields = next(r for r in rows if r.name == row).fields
     training = load_split(folder, category, "train")
-    scaled = [scale_sdf(training[per_sample["nearest_train_index"][i]], profile.data.truncation) for i in picked]
+    scaled = [scale_sdf(training[per_sample.nearest_train_index[i]], profile.data.truncation) for i in picked]
     samples = [field_to_mesh(fields[i], allow_empty=True, **MESH_SETTINGS) for i in picked]
     nearest = [field_to_mesh(f, allow_empty=True, **MESH_SETTINGS) for f in scaled]
-    return samples, nearest, [float(per_sample["nearest_train_cd"][i]) for i in picked], test_distance
+    return samples, nearest, [float(per_sample.nearest_train_cd[i]) for i in picked], test_distance

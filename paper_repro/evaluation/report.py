@@ -3,8 +3,9 @@
 :data:`METRICS` defines the columns (key, label, which way is better, display scale, range);
 :func:`compare_rows` turns two rows' intervals into verdicts ("better", "worse", "no clear
 difference", ...); :func:`evaluation_markdown` renders :func:`paper_repro.evaluation.evaluate`'s
-results (or the stored ``evaluation.json``) as one table per class. Nothing here computes a
-metric: it reads the dicts the evaluation loop (:mod:`paper_repro.evaluation.loop`) writes.
+results (or the stored ``evaluation.json``, read with
+:meth:`~paper_repro.evaluation.records.EvaluationResult.from_json`) as one table per class.
+Nothing here computes a metric: it reads the records of :mod:`paper_repro.evaluation.records`.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Mapping, Sequence
+
+from .records import Comparison, EvaluationResult, Interval, ReferenceResult, RowResult
 
 __all__ = [
     "OURS",
@@ -91,22 +94,23 @@ SPECTRAL_KEYS = ("spectral_error", "spectral_worst", "hf_energy_ratio")
 
 
 # =========================================================================== comparison
-def _distance_to(ci: dict, target: float) -> tuple[float, float]:
+def _distance_to(ci: Interval, target: float) -> tuple[float, float]:
     """The interval of ``|x - target|`` for ``x`` in ``[low, high]``."""
-    lo, hi = ci["low"] - target, ci["high"] - target
+    lo, hi = ci.low - target, ci.high - target
     near = 0.0 if lo <= 0.0 <= hi else min(abs(lo), abs(hi))
     return near, max(abs(lo), abs(hi))
 
 
-def _verdict(ours: dict | None, other: dict | None, metric: Metric, reference: float | None = None) -> str:
+def _verdict(ours: Interval | None, other: Interval | None, metric: Metric, reference: float | None = None) -> str:
+    """One field name of :class:`~paper_repro.evaluation.records.Comparison`."""
     target = reference if metric.better == "reference" else metric.better
     if ours is None or other is None or target is None:
-        return "n/a"
-    counts = [ci.get(k, MIN_SAMPLES) for ci in (ours, other) for k in ("n", "n_reference")]
+        return "not_applicable"
+    counts = [MIN_SAMPLES if c is None else c for ci in (ours, other) for c in (ci.n, ci.n_reference)]
     if min(counts) < MIN_SAMPLES:
-        return "too few samples"
+        return "too_few"
     if target in ("lower", "higher"):
-        a, b = (ours["low"], ours["high"]), (other["low"], other["high"])
+        a, b = (ours.low, ours.high), (other.low, other.high)
         sign = 1 if target == "lower" else -1
     else:  # closer to the target is better
         a, b = _distance_to(ours, float(target)), _distance_to(other, float(target))
@@ -115,29 +119,34 @@ def _verdict(ours: dict | None, other: dict | None, metric: Metric, reference: f
         return "better" if sign == 1 else "worse"
     if a[0] > b[1]:
         return "worse" if sign == 1 else "better"
-    return "no clear difference (CIs overlap)"
+    return "unclear"
 
 
-def compare_rows(class_result: Mapping, ours: str = OURS, against: Sequence[str] = ABLATED) -> list[dict]:
+def compare_rows(rows: Mapping[str, RowResult], reference: ReferenceResult, ours: str = OURS,
+                 against: Sequence[str] = ABLATED) -> list[Comparison]:
     """What the intervals support: ``ours`` against each row of ``against``, per metric.
+
+    Parameters
+    ----------
+    rows : a class's rows by name; ``reference`` its test shapes (their own values are the
+        targets of the "reference" columns).
 
     Returns
     -------
-    list of ``{"ours", "other", "better": [labels], "worse": [...], "no clear difference":
-    [...], "too few samples": [...], "n/a": [...]}``, one per row of ``against``. A metric is
-    judged only when both intervals rest on at least :data:`MIN_SAMPLES` samples (and
-    references): a bootstrap of one or two shapes has no spread to speak of.
+    list of :class:`~paper_repro.evaluation.records.Comparison`, one per row of ``against``:
+    the metric labels that are better, worse, with no clear difference (the CIs overlap),
+    with too few samples, or n/a. A metric is judged only when both intervals rest on at
+    least :data:`MIN_SAMPLES` samples (and references): a bootstrap of one or two shapes has
+    no spread to speak of.
     """
-    rows = class_result["rows"]
     out = []
     for other in against:
-        groups: dict[str, list[str]] = {"better": [], "worse": [], "no clear difference": [], "too few samples": [],
-                                        "n/a": []}
+        groups: dict[str, list[str]] = {"better": [], "worse": [], "unclear": [], "too_few": [], "not_applicable": []}
         for metric in METRICS:
-            v = _verdict(rows[ours]["metrics"].get(metric.key), rows[other]["metrics"].get(metric.key), metric,
-                         class_result["reference"]["metrics"].get(metric.key))
-            groups["no clear difference" if v.startswith("no clear") else v].append(metric.label)
-        out.append({"ours": ours, "other": other, **groups})
+            v = _verdict(rows[ours].metrics.get(metric.key), rows[other].metrics.get(metric.key), metric,
+                         reference.metrics.get(metric.key))
+            groups[v].append(metric.label)
+        out.append(Comparison(ours, other, **{k: tuple(v) for k, v in groups.items()}))
     return out
 
 
@@ -148,12 +157,12 @@ def _fmt(x: float) -> str:
     return f"{x:.3g}" if 1e-3 <= abs(x) < 1e4 else f"{x:.2e}"
 
 
-def _cell(ci: dict | None, metric: Metric, dagger: bool = False) -> str:
+def _cell(ci: Interval | None, metric: Metric, dagger: bool = False) -> str:
     if ci is None:
         return "n/a"
     s = metric.scale
     mark = "†" if dagger else ""
-    return f"{_fmt(ci['estimate'] * s)}{mark} [{_fmt(ci['low'] * s)}, {_fmt(ci['high'] * s)}]"
+    return f"{_fmt(ci.estimate * s)}{mark} [{_fmt(ci.low * s)}, {_fmt(ci.high * s)}]"
 
 
 def _own(value: float | None, metric: Metric) -> str:
@@ -161,26 +170,26 @@ def _own(value: float | None, metric: Metric) -> str:
     return "n/a" if value is None else _fmt(value * metric.scale)
 
 
-def evaluation_markdown(results: Mapping) -> str:
+def evaluation_markdown(results: EvaluationResult) -> str:
     """The Markdown report of :func:`~paper_repro.evaluation.evaluate`'s results: one table per
     class, then what the intervals support.
 
     Parameters
     ----------
     results : what :func:`~paper_repro.evaluation.evaluate` returns, or the ``evaluation.json``
-        it wrote (the same dict).
+        it wrote read back by :meth:`~paper_repro.evaluation.records.EvaluationResult.from_json`.
 
     Returns
     -------
     str, the content of ``evaluation.md``.
     """
-    st = results["settings"]
+    st = results.settings
     lines = [
-        f"# Ablation at the `{st['profile']}` profile",
+        f"# Ablation at the `{st.profile}` profile",
         "",
-        f"Reference: the test split of the procedural data; {st['points']} surface points per shape; "
-        f"95 % bootstrap intervals from {st['n_boot']} replicates (estimate [low, high]); seed {st['seed']}; "
-        f"git {results['git_revision']}. Rows other than the voxel baseline are meshed by marching cubes "
+        f"Reference: the test split of the procedural data; {st.points} surface points per shape; "
+        f"95 % bootstrap intervals from {st.n_boot} replicates (estimate [low, high]); seed {st.seed}; "
+        f"git {results.git_revision}. Rows other than the voxel baseline are meshed by marching cubes "
         "with the same settings as the references. Samples without surface are counted under *no surface* "
         "and left out of the other columns. *nearest-train CD*: median Chamfer distance of a row's samples to "
         "their nearest training shape (a copy of the training set sits near 0; the target is the test shapes' "
@@ -189,32 +198,32 @@ def evaluation_markdown(results: Mapping) -> str:
         "",
     ]
     header = "| row | " + " | ".join(m.header for m in METRICS) + " |"
-    for category in st["categories"]:  # lists keep the order; the JSON file sorts mapping keys
-        entry = results["classes"][category]
-        ref = entry["reference"]
+    for category in st.categories:  # lists keep the order; the JSON file sorts mapping keys
+        entry = results.classes[category]
+        ref = entry.reference
         lines += [f"## {category}", "",
-                  f"Test shapes: {ref['n_shapes']} ({ref['n_empty']} without surface at this resolution, left "
-                  f"out of the point metrics); samples per row: {entry['n']}. The test shapes' own values: "
-                  + ", ".join(f"{m.scaled_label} {_own(ref['metrics'][m.key], m)}"
-                              for m in METRICS if m.key in ref["metrics"]) + ".", "",
+                  f"Test shapes: {ref.n_shapes} ({ref.n_empty} without surface at this resolution, left "
+                  f"out of the point metrics); samples per row: {entry.n}. The test shapes' own values: "
+                  + ", ".join(f"{m.scaled_label} {_own(ref.metrics[m.key], m)}"
+                              for m in METRICS if m.key in ref.metrics) + ".", "",
                   header, "|" + "---|" * (len(METRICS) + 1)]
-        for name in results["rows"]:
-            row = entry["rows"][name]
-            voxel = row["kind"] == "voxel"
-            cells = [_cell(row["metrics"].get(m.key), m, dagger=voxel and m.key in SPECTRAL_KEYS)
+        for name in results.rows:
+            row = entry.rows[name]
+            voxel = row.representation == "voxel"
+            cells = [_cell(row.metrics.get(m.key), m, dagger=voxel and m.key in SPECTRAL_KEYS)
                      for m in METRICS]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines += ["", "† the voxel baseline's spectrum is its ±1 occupancy against the test shapes' ±1 occupancy: "
                   "not comparable with the SDF rows.", "", f"### What the numbers say ({category})", ""]
-        for c in entry["comparisons"]:
-            parts = [f"**better**: {', '.join(c['better']) or 'none'}",
-                     f"**worse**: {', '.join(c['worse']) or 'none'}",
-                     f"no clear difference (CIs overlap): {', '.join(c['no clear difference']) or 'none'}"]
-            if c["too few samples"]:
-                parts.append(f"too few samples to tell (< {MIN_SAMPLES}): {', '.join(c['too few samples'])}")
-            if c["n/a"]:
-                parts.append(f"n/a: {', '.join(c['n/a'])}")
-            lines.append(f"- {c['ours']} vs {c['other']}: " + "; ".join(parts) + ".")
+        for c in entry.comparisons:
+            parts = [f"**better**: {', '.join(c.better) or 'none'}",
+                     f"**worse**: {', '.join(c.worse) or 'none'}",
+                     f"no clear difference (CIs overlap): {', '.join(c.unclear) or 'none'}"]
+            if c.too_few:
+                parts.append(f"too few samples to tell (< {MIN_SAMPLES}): {', '.join(c.too_few)}")
+            if c.not_applicable:
+                parts.append(f"n/a: {', '.join(c.not_applicable)}")
+            lines.append(f"- {c.ours} vs {c.other}: " + "; ".join(parts) + ".")
         lines.append("")
     lines += ["Better or worse is claimed only where the two 95 % intervals do not overlap (for 1-NNA-CD, the "
               "intervals of the distance to 50 %); overlapping intervals do not show that two rows are equal. "

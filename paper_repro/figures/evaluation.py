@@ -1,9 +1,10 @@
 """Figures of paper Sec. 5 (evaluation): the ablation's spectra and metrics, per class and row.
 
-Both read what :func:`paper_repro.evaluation.evaluate` returns (or its ``evaluation.json``):
-``settings`` (profile, categories, bootstrap replicates), ``rows`` (the ablation's rows, in
-order), ``metrics`` (key, label, scale, which way is better) and ``classes`` (per class and
-row: metric intervals and mean spectra).
+Both read what :func:`paper_repro.evaluation.evaluate` returns, an
+:class:`~paper_repro.evaluation.records.EvaluationResult` (or its ``evaluation.json``, read
+back with ``EvaluationResult.from_json``): ``settings`` (profile, categories, bootstrap
+replicates), ``rows`` (the ablation's rows, in order), ``metrics`` (key, label, scale, which
+way is better) and ``classes`` (per class and row: metric intervals and mean spectra).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from ..evaluation.records import EvaluationResult
 from ..evaluation.report import SPECTRAL_KEYS
 from .layout import collage, mark_cutoff
 
@@ -30,7 +32,12 @@ EVALUATION_COLORS = {
 }
 
 
-def evaluation_spectra_figure(results: Mapping[str, Any], *, title: str | None = None) -> Figure:
+def _record(results: EvaluationResult | Mapping[str, Any]) -> EvaluationResult:
+    """The evaluation as a record, also when given the data of ``evaluation.json``."""
+    return results if isinstance(results, EvaluationResult) else EvaluationResult.from_json(results)
+
+
+def evaluation_spectra_figure(results: EvaluationResult | Mapping[str, Any], *, title: str | None = None) -> Figure:
     """Sec. 5 (ablation): radially averaged power spectrum of every SDF row against the data's.
 
     Parameters
@@ -44,39 +51,40 @@ def evaluation_spectra_figure(results: Mapping[str, Any], *, title: str | None =
     box corner) are not drawn. The voxel baseline is left out: its occupancy is not a distance
     field (the table compares it with the data's occupancy instead).
     """
+    results = _record(results)
     # Orders come from the lists: the JSON file stores its mappings with sorted keys.
-    classes = {c: results["classes"][c] for c in results["settings"]["categories"]}
-    cutoff = float(results["profile"]["spectral"]["cutoff"])
+    classes = {c: results.classes[c] for c in results.settings.categories}
+    cutoff = float(results.profile["spectral"]["cutoff"])
     fig = Figure(figsize=(4.2 * len(classes) + 1.6, 3.8), layout="constrained")
     axes = fig.subplots(1, len(classes), squeeze=False, sharey=True)
     for ax, (category, entry) in zip(axes[0], classes.items()):
         data_drawn = False
-        for name in results["rows"]:
-            row = entry["rows"][name]
-            if row["kind"] != "sdf":
+        for name in results.rows:
+            row = entry.rows[name]
+            if row.representation != "sdf":
                 continue
-            spec = row["spectrum"]
+            spec = row.spectrum
             if not data_drawn:
-                k, p = np.asarray(spec["k"]), np.asarray(spec["power_data"])
+                k, p = np.asarray(spec.k), np.asarray(spec.power_data)
                 keep = p > 1e-12 * p.max()
                 ax.semilogy(k[keep], p[keep], color="k", ls="--", lw=1.6, label="data (test split)")
                 data_drawn = True
-            k, p = np.asarray(spec["k"]), np.asarray(spec["power"])
+            k, p = np.asarray(spec.k), np.asarray(spec.power)
             keep = p > 1e-12 * p.max(initial=0.0)
             ax.semilogy(k[keep], p[keep], color=EVALUATION_COLORS.get(name), lw=1.1, label=name)
         mark_cutoff(ax, cutoff, corner_label=False)
-        ax.set_title(f"{category} (test shapes: {entry['reference']['n_shapes']}, samples per row: {entry['n']})",
+        ax.set_title(f"{category} (test shapes: {entry.reference.n_shapes}, samples per row: {entry.n})",
                      fontsize=9)
         ax.set_xlabel("|k| (cycles per grid side)")
     axes[0][0].set_ylabel("mean power per mode (tanh units)")
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside right upper", fontsize=8)
-    fig.suptitle(title or f"Power spectra of the ablation's rows vs the data ({results['settings']['profile']} "
+    fig.suptitle(title or f"Power spectra of the ablation's rows vs the data ({results.settings.profile} "
                           "profile; dotted: cutoff c and box corner \u221a3 c)")
     return fig
 
 
-def evaluation_metrics_figure(results: Mapping[str, Any], metrics: Sequence[str] | None = None, *,
+def evaluation_metrics_figure(results: EvaluationResult | Mapping[str, Any], metrics: Sequence[str] | None = None, *,
                               title: str | None = None) -> Figure:
     """Sec. 5 (ablation): every metric per class and row, bars with 95 % bootstrap whiskers.
 
@@ -91,10 +99,11 @@ def evaluation_metrics_figure(results: Mapping[str, Any], metrics: Sequence[str]
     occupancy, not fields with fields). Grey lines mark targets (50 % for 1-NNA, 1 for the
     energy ratio, per class the test shapes' own mean for components).
     """
-    info = {m["key"]: m for m in results["metrics"]}
+    results = _record(results)
+    info = {m["key"]: m for m in results.metrics}
     keys = list(metrics or info)
-    classes = list(results["settings"]["categories"])  # lists keep the order; the JSON sorts keys
-    rows = list(results["rows"])
+    classes = list(results.settings.categories)  # lists keep the order; the JSON sorts keys
+    rows = list(results.rows)
     ncols = min(3, len(keys))
     nrows = -(-len(keys) // ncols)
     fig = Figure(figsize=(4.4 * ncols, 3.0 * nrows), layout="constrained")
@@ -105,11 +114,11 @@ def evaluation_metrics_figure(results: Mapping[str, Any], metrics: Sequence[str]
         values = []
         for j, name in enumerate(rows):
             for i, category in enumerate(classes):
-                ci = results["classes"][category]["rows"][name]["metrics"].get(key)
+                ci = results.classes[category].rows[name].metrics.get(key)
                 if ci is None:
                     continue
                 x = i + (j - (len(rows) - 1) / 2) * width
-                est, lo, hi = (ci[v] * m["scale"] for v in ("estimate", "low", "high"))
+                est, lo, hi = (v * m["scale"] for v in (ci.estimate, ci.low, ci.high))
                 voxel_spectrum = name == "voxel 3D-GAN" and key in SPECTRAL_KEYS
                 ax.bar(x, est, width, color=EVALUATION_COLORS.get(name), hatch="//" if voxel_spectrum else None,
                        edgecolor="white" if voxel_spectrum else None)
@@ -122,7 +131,7 @@ def evaluation_metrics_figure(results: Mapping[str, Any], metrics: Sequence[str]
             ax.axhline(float(m["better"]), color="0.5", lw=0.8, ls="--")
         if m["better"] == "reference":  # each class's test shapes' own value
             for i, category in enumerate(classes):
-                target = results["classes"][category]["reference"]["metrics"].get(key)
+                target = results.classes[category].reference.metrics.get(key)
                 if target is not None:
                     ax.hlines(target * m["scale"], i - 0.45, i + 0.45, color="0.3", lw=1.0, ls="--")
         better = ({"lower": "lower is better", "higher": "higher is better",
@@ -136,9 +145,9 @@ def evaluation_metrics_figure(results: Mapping[str, Any], metrics: Sequence[str]
         ax.axis("off")
     handles = [Rectangle((0, 0), 1, 1, color=EVALUATION_COLORS.get(name)) for name in rows]
     fig.legend(handles, rows, loc="outside lower center", ncols=min(len(rows), 6), fontsize=8)
-    st = results["settings"]
-    fig.suptitle(title or f"Ablation at the {st['profile']} profile: estimates with 95 % bootstrap intervals "
-                          f"({st['n_boot']} replicates)")
+    st = results.settings
+    fig.suptitle(title or f"Ablation at the {st.profile} profile: estimates with 95 % bootstrap intervals "
+                          f"({st.n_boot} replicates)")
     return fig
 
 
