@@ -15,7 +15,7 @@ import pytest
 
 from conftest import sphere_sdf
 from paper_repro import cli
-from paper_repro.config import load_profile
+from paper_repro.config import load_profile, override_profile
 from paper_repro.data import ensure_dataset, load_split
 from paper_repro.evaluation import (
     METRICS,
@@ -230,6 +230,8 @@ def test_load_or_evaluate_recomputes_a_result_with_other_columns(smoke_run, tmp_
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps(stored))
     assert load_or_evaluate(SMOKE, ["car"], **kwargs).to_json() == stored
+    retuned = override_profile(SMOKE, {"spectral": {"cutoff": SMOKE.spectral.cutoff + 1}})
+    assert load_or_evaluate(retuned, ["car"], **kwargs) == "recomputed", "another profile, another evaluation"
     stored["metrics"] = stored["metrics"][:-1]  # written before a column was added
     path.write_text(json.dumps(stored))
     assert load_or_evaluate(SMOKE, ["car"], **kwargs) == "recomputed"

@@ -351,7 +351,9 @@ def test_unknown_config_key_is_an_error(tmp_path, fields):
     bad = tmp_path / "bad.yaml"
     bad.write_text("train:\n  lr: 0.1\n")
     with pytest.raises(ConfigError, match="train.lr"):
-        run("lfg", tmp_path / "out", fields, profile=str(bad))
+        run("lfg", tmp_path / "out", fields, profile=load_profile(bad))
+    with pytest.raises(TypeError, match="load_profile"):  # a name is resolved at the edge, never here
+        run("lfg", tmp_path / "out", fields, profile="smoke")
 
 
 def test_wrong_field_shape_and_kind_are_errors(tmp_path, fields):

@@ -150,6 +150,21 @@ def _evaluate_class(profile: Profile, category: str, settings: Settings, progres
         memory=_peak_memory(settings.device))
 
 
+def _changed_setting(stored: Mapping, current: Mapping, prefix: str = "") -> str | None:
+    """The first setting that the stored evaluation's profile has otherwise than ``current``
+    (e.g. one given with ``--set``), or None; settings added to the code since are not compared."""
+    for key, value in stored.items():
+        if key not in current:
+            continue
+        if isinstance(value, Mapping) and isinstance(current[key], Mapping):
+            found = _changed_setting(value, current[key], f"{prefix}{key}.")
+            if found:
+                return found
+        elif value != current[key]:
+            return f"the profile's {prefix}{key} is {current[key]!r}, the evaluation's {value!r}"
+    return None
+
+
 def _stale(results: EvaluationResult, train: bool) -> str | None:
     """Why a stored evaluation no longer describes the checkpoints it would use, or None."""
     profile = results.settings.profile
@@ -169,7 +184,7 @@ def load_or_evaluate(profile: Profile, categories: Sequence[str] = CATEGORIES, *
     """The stored ``evaluation.json`` when it matches the request, else :func:`evaluate`.
 
     It matches when its settings (classes, ``n``, ``points``, ``seed``, ``n_boot``, ``train``)
-    are those asked for, its columns are today's :data:`~paper_repro.evaluation.report.METRICS`
+    are those asked for, its profile's settings are ``profile``'s, its columns are today's :data:`~paper_repro.evaluation.report.METRICS`
     and every checkpoint it used is unchanged (same SHA-256, and no shipped checkpoint has
     appeared since). ``recompute=True`` always evaluates. Keyword arguments as
     :func:`evaluate`.
@@ -192,7 +207,7 @@ def load_or_evaluate(profile: Profile, categories: Sequence[str] = CATEGORIES, *
                 except (KeyError, TypeError):
                     found, reason = None, "the stored evaluation is of another layout"
                 else:
-                    reason = _stale(found, wanted["train"])
+                    reason = _changed_setting(found.profile, profile_to_dict(profile)) or _stale(found, wanted["train"])
                 if reason is None:
                     return found
             print(f"re-evaluating: {reason}")
