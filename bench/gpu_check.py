@@ -60,11 +60,11 @@ def time_training(kind: str, profile, fields: np.ndarray, device, steps: int) ->
     import torch
 
     from paper_repro.models import build_models
-    from paper_repro.training import KINDS, DistContext, Trainer
+    from paper_repro.training import KIND_SPECS, DistContext, Trainer
 
     torch.manual_seed(0)
     generator, discriminator = build_models(kind, profile)
-    spec = KINDS[kind]
+    spec = KIND_SPECS[kind]
     trainer = Trainer(spec, generator, discriminator, spec.make_data(fields, profile), profile, seed=0,
                       ctx=DistContext(device))
     if device.type == "cuda":

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..config import ConfigError, Profile, load_profile, profile_to_dict
+from ..config import ConfigError, Profile, profile_to_dict, require_profile
 from ..data import ensure_dataset, load_manifest, load_split
 from ..errors import ReproError
 from ..locks import check_writable
@@ -44,7 +44,8 @@ from .checkpoint import (
 )
 from .devices import DistContext, barrier, distributed
 from .gan import StepStats, Trainer, TrainingDiverged
-from .kinds import KINDS, KindSpec
+from ..kinds import check_kind
+from .kinds import KIND_SPECS, KindSpec
 from ..provenance import write_config
 from .runs import RunLog, check_run_start, run_folder_lock
 
@@ -84,9 +85,8 @@ def run_seed(seed: int, category: str, kind: str) -> int:
     return int.from_bytes(digest[:6], "little")
 
 
-def _resolve_profile(profile: Profile | str | os.PathLike, steps: int | None) -> Profile:
-    if not isinstance(profile, Profile):
-        profile = load_profile(profile)
+def _resolve_profile(profile: Profile, steps: int | None) -> Profile:
+    profile = require_profile(profile)
     if steps is not None:
         if steps < 0:
             raise ConfigError(f"steps must be >= 0, got {steps}")
@@ -100,7 +100,7 @@ def _check_out_dir(out_dir: Path, resume: bool, overwrite: bool) -> None:
     check_run_start(out_dir, resume=resume, overwrite=overwrite)
 
 
-def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_dir: str | os.PathLike, *,
+def train_on_arrays(kind: str, profile: Profile, fields: np.ndarray, out_dir: str | os.PathLike, *,
                     category: str = "", manifest_hash: str = "", device: str | torch.device | None = None,
                     resume: bool = False, steps: int | None = None, progress: bool = True,
                     overwrite: bool = False, deterministic: bool = False,
@@ -109,8 +109,8 @@ def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_d
 
     Parameters
     ----------
-    kind : a key of :data:`~paper_repro.training.kinds.KINDS`.
-    profile : a :class:`~paper_repro.config.Profile` or a profile name / YAML path.
+    kind : a key of :data:`paper_repro.kinds.KINDS`.
+    profile : the resolved :class:`~paper_repro.config.Profile`.
     fields : (N, R, R, R) float32 raw signed distances (positive inside), ``R =
         profile.data.resolution``, in the frame of :mod:`paper_repro.grid`.
     out_dir : the run folder (checkpoint, exported weights, config, log).
@@ -150,9 +150,7 @@ def train_on_arrays(kind: str, profile: Profile | str, fields: np.ndarray, out_d
     OSError
         writing a checkpoint failed (disk full); the previous checkpoint is intact.
     """
-    spec = KINDS.get(kind)
-    if spec is None:
-        raise ValueError(f"unknown model kind {kind!r} (known: {', '.join(KINDS)})")
+    spec = KIND_SPECS[check_kind(kind).name]
     profile = _resolve_profile(profile, steps)
     fields = np.asarray(fields, dtype=np.float32)
     r = profile.data.resolution
@@ -275,7 +273,7 @@ def _load_dataset(dataset_dir: Path, category: str, resolution: int, truncation:
     return fields, manifest_hash
 
 
-def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.PathLike | None = None, *,
+def train(kind: str, profile: Profile, category: str, out_dir: str | os.PathLike | None = None, *,
           device: str | torch.device | None = None, resume: bool = False,
           dataset_dir: str | os.PathLike | None = None, data_root: str | os.PathLike | None = None,
           steps: int | None = None, progress: bool = True, overwrite: bool = False,
@@ -285,8 +283,8 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
     Parameters
     ----------
     kind : ``"lfg"``, ``"hfg"`` or ``"voxel"``.
-    profile : a :class:`~paper_repro.config.Profile` or a profile name (``smoke``, ``cpu``,
-        ``paper``) or YAML path.
+    profile : the resolved :class:`~paper_repro.config.Profile`
+        (:func:`~paper_repro.config.load_profile` of ``smoke``, ``cpu``, ``paper`` or a YAML path).
     category : shape class: a procedural class (:data:`~paper_repro.config.CATEGORIES`), or one
         built from your own meshes (``paper-repro data --source meshes``).
     out_dir : the run folder; default :func:`paper_repro.paths.run_dir`
@@ -308,8 +306,7 @@ def train(kind: str, profile: Profile | str, category: str, out_dir: str | os.Pa
         failed; plus everything :func:`train_on_arrays` raises. The run folder, the device
         and the kind are checked before the dataset is built or loaded.
     """
-    if kind not in KINDS:
-        raise ValueError(f"unknown model kind {kind!r} (known: {', '.join(KINDS)})")
+    check_kind(kind)
     profile = _resolve_profile(profile, steps)
     out_dir = Path(out_dir) if out_dir is not None else run_dir(profile.name, category, kind)
     _check_out_dir(out_dir, resume, overwrite)
