@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The cpu64 profile's equal-budget comparisons (issue 21, docs/data.md "Choosing the 64^3
+# profile"): chair LFG runs that differ in one setting each, the same steps, seed and data
+# size, every run keeping its weight average (train.ema_decay) beside the raw generator, so
+# one run also compares averaged with raw sampling. Resumable: a run whose folder holds a
+# checkpoint continues.
+#   checkpoints/compare64.sh NAME [STEPS]      NAME: p2t2 | p4t2 | p2t4 | p2t2b32
+set -euo pipefail
+cd "$(dirname "$0")/.."
+name=$1
+steps=${2:-1000}
+py=${PYTHON:-.venv/bin/python}
+runs=${PAPER_REPRO_RUNS:-build/runs}/cpu64-compare
+# 480 chairs (384 train, the rest val/test): the same data size in every run.
+common=(--profile cpu64 --class chair --no-progress --set train.num_threads=1 --set data.count=480)
+case $name in
+  p2t2) extra=() ;;                                              # 2-voxel parts, 2-voxel truncation
+  p4t2) extra=(--set data.min_part_voxels=4) ;;                  # 4-voxel parts (the 32^3 data's)
+  p2t4) extra=(--set data.truncation=0.0625) ;;                  # 4-voxel truncation
+  p2t2b32) extra=(--set train.batch_size=32); steps=$((steps / 2)) ;;  # batch 32, same samples seen
+  *) echo "unknown comparison $name" >&2; exit 2 ;;
+esac
+out="$runs/$name"
+resume=()
+[ -f "$out/checkpoint.pt" ] && resume=(--resume)
+exec "$py" -m paper_repro train lfg "${common[@]}" "${extra[@]}" --out "$out" --steps "$steps" "${resume[@]}"
