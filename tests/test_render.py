@@ -128,3 +128,18 @@ def test_supersampling_is_a_box_filter_of_the_larger_render(renderer):
     assert ((grey > 235) & (grey < 250)).sum() > ((hard.min(axis=2) > 235) & (hard.min(axis=2) < 250)).sum()
     with pytest.raises(ValueError, match="supersample"):
         Renderer(size=(H, W), supersample=0)
+
+
+@pytest.mark.render
+@needs_gl
+def test_surfaces_at_equal_depth_are_drawn_in_the_order_given(renderer):
+    """pyrender keeps nodes in sets; hashed by address, their order (which of two surfaces at
+    one depth wins, how the lights sum) changed between renders. The first mesh given wins,
+    every time."""
+    box = trimesh.creation.box(extents=(0.6, 0.6, 0.6))
+    red, blue = renderer.material((0.9, 0.05, 0.05)), renderer.material((0.05, 0.05, 0.9))
+    for first, second, channel in ((red, blue, 0), (blue, red, 2)):
+        for _ in range(8):  # fresh nodes at fresh addresses each time
+            image = renderer.draw([(box.copy(), first, True), (box.copy(), second, True)], "front")
+            inside = image[foreground(image)].astype(int)
+            assert (inside[:, channel] > inside[:, 2 - channel]).all()

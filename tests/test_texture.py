@@ -65,7 +65,7 @@ class Smooth:
 
     name, roughness = "smooth", 0.5
 
-    def __call__(self, points, normals, seed):
+    def __call__(self, points, normals, seed, bounds=None):
         return 0.5 + 0.4 * np.sin(4.0 * points + np.array([0.0, 1.0, 2.0]))
 
 
@@ -74,8 +74,21 @@ class TopRed:
 
     name, roughness = "top-red", 0.5
 
-    def __call__(self, points, normals, seed):
+    def __call__(self, points, normals, seed, bounds=None):
         return np.where((points[:, 1] > 0)[:, None], [0.8, 0.05, 0.05], [0.05, 0.05, 0.8])
+
+
+class Wave:
+    """A grey plane wave along (1, 1, 1), ``periods_per_unit`` periods per world unit (linear RGB)."""
+
+    name, roughness = "wave", 0.5
+
+    def __init__(self, periods_per_unit):
+        self.periods_per_unit = periods_per_unit
+
+    def __call__(self, points, normals, seed, bounds=None):
+        v = 0.5 + 0.5 * np.sin(2 * np.pi * self.periods_per_unit * points.sum(axis=1) / np.sqrt(3))
+        return np.repeat(v[:, None], 3, axis=1)
 
 
 # --------------------------------------------------------------------------- unwrap
@@ -231,6 +244,50 @@ def test_a_textured_render_puts_the_texture_the_right_way_up():
     rows = np.arange(96)[:, None] * np.ones((1, 96))
     assert red.sum() > 100 and blue.sum() > 100
     assert rows[red].mean() < 48 < rows[blue].mean(), "red on top, blue below"
+
+
+def _fig4_path(size):
+    """Fig. 4's textured path (notebook 08) on analytic shapes: texture a row of wood tables and
+    one of fabric chairs, stand them on a floor, render the scene in one textured pass."""
+    tables = texture_meshes([box(), box().apply_scale([1.2, 0.6, 1.0])], "wood", seed=0, texels_per_unit=96)
+    chairs = texture_meshes([sphere(), sphere().apply_scale([0.8, 1.3, 0.8])], "fabric", seed=0, texels_per_unit=96)
+    scene = compose_scene([tables, chairs], colors=[SCENE_COLORS["table"], SCENE_COLORS["chair"]], scales=[1.0, 0.8])
+    return render_scene(scene, size=size)
+
+
+@pytest.mark.render
+@needs_gl
+def test_fig4_textured_path_gives_the_same_bytes_twice():
+    first, second = _fig4_path((160, 160)), _fig4_path((160, 160))
+    assert (first < 250).any(axis=2).mean() > 0.2, "the scene is drawn"
+    assert first.shape == second.shape and first.tobytes() == second.tobytes()
+
+
+def test_wood_is_placed_by_the_surface_box_not_by_the_points_it_is_asked_for():
+    """The bake asks for the texels' points, which depend on how the atlas was packed; the log
+    the rings turn round is placed by the surface's box, so a point's colour does not."""
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-0.4, 0.4, (3000, 3))
+    normals = np.tile([0.0, 1.0, 0.0], (3000, 1))
+    bounds = np.array([[-0.4] * 3, [0.4] * 3])
+    wood = MATERIALS["wood"]
+    whole = wood(points, normals, 0, bounds=bounds)
+    np.testing.assert_array_equal(wood(points[:500], normals[:500], 0, bounds=bounds), whole[:500])
+    assert np.abs(wood(points[:500], normals[:500], 0) - whole[:500]).max() > 0.05, "without bounds it moves"
+
+
+def test_bake_filters_each_texel_over_its_square():
+    """With samples=k a texel is the mean of k x k evaluations over its square: a wave of two
+    periods per texel keeps its full amplitude when each texel is sampled at its centre
+    (mean |v - 1/2| = 1/pi), and is averaged down to half of it by 4 x 4 samples."""
+    mesh = sphere()
+    atlas = unwrap(mesh.vertices, mesh.faces, texels_per_unit=32)
+    wave = Wave(periods_per_unit=2 * 32)
+    amplitude = {k: np.abs(srgb_to_linear(bake(mesh.vertices, mesh.vertex_normals, atlas, wave, seed=0, samples=k))
+                           - 0.5).mean() for k in (1, 4)}
+    assert amplitude[1] > 0.28 and amplitude[4] < 0.55 * amplitude[1], amplitude
+    with pytest.raises(ValueError, match="samples"):
+        bake(mesh.vertices, mesh.vertex_normals, atlas, wave, seed=0, samples=0)
 
 
 # --------------------------------------------------------------------------- export

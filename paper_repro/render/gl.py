@@ -21,6 +21,8 @@ Example
 from __future__ import annotations
 
 import ctypes.util
+import functools
+import itertools
 import math
 import os
 import sys
@@ -321,17 +323,20 @@ class Renderer:
         pr = self._pyrender
         view = as_view(view)
         scene = pr.Scene(bg_color=_BACKGROUND, ambient_light=_AMBIENT)
+        numbered, order = _ordered_node(pr), itertools.count()
         for mesh, material, smooth in meshes:
-            scene.add(pr.Mesh.from_trimesh(mesh, material=material, smooth=bool(smooth)))
+            primitive = pr.Mesh.from_trimesh(mesh, material=material, smooth=bool(smooth))
+            scene.add_node(numbered(next(order), mesh=primitive))
         cam_pose = self.camera_pose(view)
         distance = self.camera_distance(view)
-        scene.add(pr.PerspectiveCamera(yfov=math.radians(self.yfov), znear=0.05, zfar=distance + 2.0,
-                                       aspectRatio=self.size[1] / self.size[0]), pose=cam_pose)
+        camera = pr.PerspectiveCamera(yfov=math.radians(self.yfov), znear=0.05, zfar=distance + 2.0,
+                                      aspectRatio=self.size[1] / self.size[0])
+        scene.add_node(numbered(next(order), camera=camera, matrix=cam_pose))
         for source, intensity in _LIGHTS:
             # A directional light shines along its -z: place it at ``source`` looking at the camera's target.
             eye = cam_pose[:3, :3] @ np.asarray(source)
             light = pr.DirectionalLight(color=np.ones(3), intensity=intensity)
-            scene.add(light, pose=look_at(eye, np.zeros(3), view.up))
+            scene.add_node(numbered(next(order), light=light, matrix=look_at(eye, np.zeros(3), view.up)))
         image, zbuf = self._gl.render(scene, flags=pr.RenderFlags.SKIP_CULL_FACES)
         image, zbuf = np.asarray(image[..., :3]), np.asarray(zbuf, dtype=np.float32)
         k = self.supersample
@@ -372,6 +377,27 @@ class Renderer:
                 smooth = not mesh.metadata.get("flat_shading", False)
             meshes.append((mesh, self.material(color), smooth))
         return self.draw(meshes, view, depth=depth)
+
+
+@functools.cache
+def _ordered_node(pyrender):
+    """pyrender's ``Node`` hashed by a number given when it is made, not by its address.
+
+    pyrender keeps a scene's nodes in sets: it draws the meshes, and sums the lights in the
+    shader, in set order. Hashed by address, that order changed from run to run, and with it
+    which of two surfaces at equal depth wins and how the light sum rounds: a few pixels one
+    level apart between two renders of one scene. Numbered nodes iterate in one order.
+    """
+
+    class OrderedNode(pyrender.Node):
+        def __init__(self, order: int, **kwargs):
+            super().__init__(**kwargs)
+            self.order = int(order)
+
+        def __hash__(self) -> int:
+            return self.order
+
+    return OrderedNode
 
 
 _SHARED: dict[str, Renderer] = {}

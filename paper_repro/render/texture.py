@@ -55,6 +55,7 @@ __all__ = [
     "unwrap",
     "chart_labels",
     "chart_texel_density",
+    "BAKE_SAMPLES",
     "bake",
     "texture_mesh",
     "texture_meshes",
@@ -147,8 +148,8 @@ class WoodMaterial:
     """Solid wood: growth rings round a log axis along the grain, warped by noise, with fine
     pores along the grain and a slow colour drift.
 
-    The grain runs along the longer horizontal extent (``x`` or ``z``) of the points it is
-    given; the log's axis passes below them, so a table top shows long, gently curved grain
+    The grain runs along the longer horizontal extent (``x`` or ``z``) of the surface's box
+    (``bounds``); the log's axis passes below it, so a table top shows long, gently curved grain
     lines and its edges show the rings' arcs. Lengths are in world units; colours linear RGB.
     """
 
@@ -158,12 +159,13 @@ class WoodMaterial:
     ring_spacing: float = 0.03
     roughness: float = 0.55
 
-    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int) -> np.ndarray:
-        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3); ``normals`` (N, 3) are unused."""
+    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int, bounds=None) -> np.ndarray:
+        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3); ``normals`` (N, 3) are unused.
+        ``bounds`` (2, 3), the box of the whole surface, places the log (default: the points' box)."""
         p = np.asarray(points, dtype=np.float64)
         if len(p) == 0:
             return np.zeros((0, 3))
-        lo, hi = p.min(axis=0), p.max(axis=0)
+        lo, hi = (p.min(axis=0), p.max(axis=0)) if bounds is None else np.asarray(bounds, dtype=np.float64)
         ext = hi - lo
         along, across = (0, 2) if ext[0] >= ext[2] else (2, 0)
         rng = np.random.default_rng(seed)
@@ -194,8 +196,9 @@ class FabricMaterial:
     pitch: float = 0.009
     roughness: float = 0.9
 
-    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int) -> np.ndarray:
-        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3) with unit ``normals`` (N, 3)."""
+    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int, bounds=None) -> np.ndarray:
+        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3) with unit ``normals`` (N, 3);
+        ``bounds`` is unused."""
         p = np.asarray(points, dtype=np.float64)
         n = np.abs(np.asarray(normals, dtype=np.float64))
         weights = n**4 / np.maximum((n**4).sum(axis=1, keepdims=True), 1e-12)
@@ -226,8 +229,9 @@ class LeatherMaterial:
     grain: float = 90.0  # noise cells per world unit
     roughness: float = 0.45
 
-    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int) -> np.ndarray:
-        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3); ``normals`` (N, 3) are unused."""
+    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int, bounds=None) -> np.ndarray:
+        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3); ``normals`` (N, 3) and ``bounds``
+        are unused."""
         p = np.asarray(points, dtype=np.float64)
         ridge = np.abs(2.0 * fbm(p * self.grain, seed, octaves=2) - 1.0)
         crease = 1.0 - _smoothstep(0.0, 0.12, ridge)
@@ -236,8 +240,9 @@ class LeatherMaterial:
         return np.clip(np.asarray(self.color)[None] * tone[:, None], 0.0, 1.0)
 
 
-#: The procedural materials by name: callables ``(points (N, 3), normals (N, 3), seed) ->
-#: (N, 3)`` linear RGB, with ``name`` and ``roughness``.
+#: The procedural materials by name: callables ``(points (N, 3), normals (N, 3), seed, bounds)
+#: -> (N, 3)`` linear RGB (``bounds`` (2, 3): the box of the whole surface), with ``name`` and
+#: ``roughness``.
 MATERIALS = {m.name: m for m in (WoodMaterial(), FabricMaterial(), LeatherMaterial())}
 #: The material of each furniture class in the rendered scene.
 CATEGORY_MATERIALS = {"table": "wood", "chair": "fabric"}
@@ -402,16 +407,30 @@ def _linear_to_srgb(rgb: np.ndarray) -> np.ndarray:
     return np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * rgb ** (1 / 2.4) - 0.055)
 
 
-def bake(vertices: np.ndarray, normals: np.ndarray, atlas: UVAtlas, material, seed: int) -> np.ndarray:
-    """Paint ``material`` into ``atlas``: each texel shows the material at its 3-D point.
+#: Samples per texel side of :func:`bake`: each texel is the mean of ``BAKE_SAMPLES**2``
+#: evaluations of the material over its square.
+BAKE_SAMPLES = 2
+
+
+def bake(vertices: np.ndarray, normals: np.ndarray, atlas: UVAtlas, material, seed: int,
+         samples: int = BAKE_SAMPLES) -> np.ndarray:
+    """Paint ``material`` into ``atlas``: each texel shows the material over the 3-D patch it covers.
+
+    Each texel is the mean (in linear RGB) of ``samples x samples`` evaluations spread over its
+    square, a box filter: the weave and pores of the materials have detail of a few texels,
+    and a texel sampled at its centre only would alias, so that the same surface packed into
+    another atlas (xatlas packs differently for input vertices a rounding error apart) would
+    show a visibly different pattern. Filtered, it shows nearly the same one.
 
     Parameters
     ----------
     vertices, normals : (V, 3) float, the input mesh's vertices and unit vertex normals
         (world frame), indexed by ``atlas.vmap``.
     atlas : from :func:`unwrap`.
-    material : a name of :data:`MATERIALS` or such a callable.
+    material : a name of :data:`MATERIALS` or such a callable; it is given the box of
+        ``vertices`` as ``bounds``.
     seed : the material's seed.
+    samples : evaluations per texel side (1: the texel centre only).
 
     Returns
     -------
@@ -422,21 +441,28 @@ def bake(vertices: np.ndarray, normals: np.ndarray, atlas: UVAtlas, material, se
     from scipy.ndimage import distance_transform_edt
 
     material = _material(material)
+    k = int(samples)
+    if k < 1:
+        raise ValueError(f"samples must be a positive integer, got {samples!r}")
     h, w = atlas.size
-    pos = np.asarray(vertices, dtype=np.float64)[atlas.vmap]
+    vertices = np.asarray(vertices, dtype=np.float64)
+    bounds = np.stack([vertices.min(axis=0), vertices.max(axis=0)]) if len(vertices) else None
+    pos = vertices[atlas.vmap]
     nrm = np.asarray(normals, dtype=np.float64)[atlas.vmap]
-    face, bary = _rasterize(atlas.uv * np.array([w, h]), atlas.faces, atlas.size, reach=1.5)
+    # The atlas at k times its resolution: sample (i, j) of texel (r, c) is fine texel (k r + i, k c + j).
+    face, bary = _rasterize(atlas.uv * np.array([k * w, k * h]), atlas.faces, (k * h, k * w), reach=1.5 * k)
     baked = face >= 0
     corners = atlas.faces[face[baked]]  # (K, 3)
     b = bary[baked][:, :, None]
     points = (b * pos[corners]).sum(axis=1)
     n = (b * nrm[corners]).sum(axis=1)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-    image = np.zeros((h, w, 3))
-    image[baked] = material(points, n, seed)
+    image = np.zeros((k * h, k * w, 3))
+    image[baked] = material(points, n, seed, bounds=bounds)
     if baked.any() and not baked.all():
         _, (ri, ci) = distance_transform_edt(~baked, return_indices=True)
         image = image[ri, ci]
+    image = image.reshape(h, k, w, k, 3).mean(axis=(1, 3))
     return np.rint(_linear_to_srgb(image[::-1]) * 255).astype(np.uint8)
 
 
