@@ -10,11 +10,12 @@ TORCH_SPEC ?= torch==2.13.0
 PROFILE ?= cpu
 STAMP := $(VENV)/.setup-done
 
-.PHONY: setup test figures notebooks-html data train bench clean-build help
+.PHONY: setup test figures figures-match notebooks-html data train bench bench-quick clean-build help
 help:
 	@echo "make setup    - .venv with torch ($(TORCH_SPEC)), the package, dev tools, OSMesa"
 	@echo "make test     - the whole test suite (runs setup first when needed)"
-	@echo "make figures  - rebuild every paper figure into figures/ (PROFILE=$(PROFILE))"
+	@echo "make figures  - rebuild every paper figure into figures/ (PROFILE=$(PROFILE)); refuses a dirty tree"
+	@echo "make figures-match - rebuild the figures into build/figures-match and compare with figures/ (1/255)"
 	@echo "make notebooks-html - make figures, and each notebook as an offline HTML page in build/html/ (PROFILE=$(PROFILE))"
 	@echo "make data     - build the procedural SDF dataset of PROFILE"
 	@echo "make train    - retrain the shipped checkpoints from scratch (PROFILE=$(PROFILE))"
@@ -31,6 +32,11 @@ test: $(STAMP)
 
 figures: $(STAMP)
 	cd $(ROOT) && $(PY) -m paper_repro.notebooks --profile $(PROFILE)
+
+figures-match: $(STAMP)
+	cd $(ROOT) && rm -rf build/figures-match \
+	  && $(PY) -m paper_repro.notebooks --profile $(PROFILE) --figures-dir build/figures-match \
+	  && $(PY) -m paper_repro.figures.compare build/figures-match
 
 notebooks-html: $(STAMP)
 	cd $(ROOT) && $(PY) -m paper_repro.notebooks --profile $(PROFILE) --html

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from .io import atomic_write_text
 from .paths import FIGURES_ENV, NOTEBOOKS_DIR, build_dir
+from .provenance import DirtyTreeError, check_clean_for_figures
 
 __all__ = ["HTML_DIRNAME", "NotebookRun", "list_notebooks", "run_notebooks", "export_html", "main"]
 
@@ -75,9 +76,15 @@ def run_notebooks(
     html: bool = False,
     html_dir: Path | None = None,
     timeout: int = 3600,
+    allow_dirty: bool = False,
     log=print,
 ) -> list[NotebookRun]:
     """Execute the notebooks in order with papermill; stop at the first that fails.
+
+    Each notebook gets the parameters its ``parameters`` cell declares, of ``profile`` and
+    ``parameters`` (papermill warns about any other). Kernels talk to this process over Unix
+    sockets (IPC), not over TCP on localhost (where any local user could connect, and
+    ipykernel warns that nothing is encrypted).
 
     Parameters
     ----------
@@ -89,8 +96,19 @@ def run_notebooks(
     html : also write each executed notebook as a static HTML page (:func:`export_html`),
         and an ``index.html`` of the pages.
     html_dir : where the pages go (default ``build/html/<profile>``).
+    allow_dirty : write into the committed ``figures/`` even from a working tree with
+        uncommitted changes (each figure then records ``<commit>+dirty`` and warns).
+
+    Raises
+    ------
+    DirtyTreeError
+        before running anything, when the figures would go into the committed ``figures/``
+        from a working tree with uncommitted changes and not ``allow_dirty``.
     """
     import papermill
+
+    if not allow_dirty:
+        check_clean_for_figures(figures_dir)
 
     out_dir = Path(out_dir) if out_dir is not None else build_dir() / "notebooks" / profile
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -103,10 +121,12 @@ def run_notebooks(
     try:
         for book in list_notebooks(only):
             target = out_dir / book.name
+            declared = papermill.inspect_notebook(str(book))
             start = time.perf_counter()
             papermill.execute_notebook(
-                str(book), str(target), parameters=params, cwd=str(NOTEBOOKS_DIR),
-                kernel_name="python3", progress_bar=False, execution_timeout=timeout,
+                str(book), str(target), parameters={k: v for k, v in params.items() if k in declared},
+                cwd=str(NOTEBOOKS_DIR), kernel_name="python3", progress_bar=False, execution_timeout=timeout,
+                kernel_manager_class=_ipc_kernel_manager(),
             )
             seconds = time.perf_counter() - start
             page = export_html(target, html_dir / f"{book.stem}.html") if html else None
@@ -125,6 +145,17 @@ def run_notebooks(
         total = sum(r.html.stat().st_size for r in runs) + index.stat().st_size
         log(f"html pages in {html_dir}: {total / 1e6:.2f} MB")
     return runs
+
+
+def _ipc_kernel_manager():
+    """jupyter_client's kernel manager (the one nbclient uses), on the IPC transport."""
+    from jupyter_client import AsyncKernelManager
+    from traitlets import Unicode
+
+    class IPCKernelManager(AsyncKernelManager):
+        transport = Unicode("ipc")
+
+    return IPCKernelManager
 
 
 def export_html(notebook: Path, target: Path) -> Path:
@@ -177,12 +208,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--figures-dir", type=Path, default=None)
     parser.add_argument("--html", action="store_true",
                         help=f"also write each executed notebook as HTML under build/{HTML_DIRNAME}/<profile>/")
+    parser.add_argument("--allow-dirty", action="store_true",
+                        help="write into the committed figures/ from a working tree with uncommitted changes")
     args = parser.parse_args(argv)
     params = {"train": bool(args.train)}
     if args.seed is not None:
         params["seed"] = args.seed
     try:
-        run_notebooks(args.profile, only=args.only, parameters=params, figures_dir=args.figures_dir, html=args.html)
+        run_notebooks(args.profile, only=args.only, parameters=params, figures_dir=args.figures_dir, html=args.html,
+                      allow_dirty=args.allow_dirty)
+    except DirtyTreeError as exc:
+        print(f"{parser.prog}: {exc}", file=sys.stderr)
+        return 1
     except Exception as exc:  # papermill raises PapermillExecutionError naming the cell
         print(f"notebook run failed: {exc}", file=sys.stderr)
         return 1

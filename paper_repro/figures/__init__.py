@@ -12,6 +12,8 @@ returning a :class:`matplotlib.figure.Figure` built without pyplot.
   slices of fields (:func:`field_slices`), colour maps and ranges.
 - :mod:`.save` -- :func:`save_figure` (PNG under :func:`paper_repro.paths.figures_dir` plus a
   provenance sidecar) and :data:`EXPECTED_FIGURES`, what each notebook saves.
+- :mod:`.compare` -- rebuilt PNGs against the committed ones, within 1/255
+  (``python -m paper_repro.figures.compare``, ``make figures-match``).
 
 The notebooks compute (sampling, meshing, rendering with :mod:`paper_repro.render`), call a
 figure function and save through :func:`save_figure`.

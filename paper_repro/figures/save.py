@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from ..io import atomic_write_bytes, atomic_write_json
 from ..paths import FIGURE_META_SUFFIX, figures_dir
-from ..provenance import git_revision
+from ..provenance import check_clean_for_figures, git_revision
 
 __all__ = ["EXPECTED_FIGURES", "save_figure"]
 
@@ -40,8 +40,11 @@ def save_figure(fig: Figure, name: str, *, meta: Mapping[str, Any] | None = None
 
     A sidecar ``<name>.json`` (:data:`~paper_repro.paths.FIGURE_META_SUFFIX`) records the
     figure's name, the git revision and ``meta`` (profile, seed, category...). Returns the
-    PNG path.
+    PNG path. Written into the committed ``figures/`` from a working tree with uncommitted
+    changes, it warns (:class:`~paper_repro.provenance.DirtyTreeWarning`): the revision it
+    records then ends in ``+dirty`` (``make figures`` refuses to start in that case).
     """
+    check_clean_for_figures(warn=True)
     out = figures_dir() / f"{name}.png"
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight", facecolor="white")
