@@ -20,6 +20,7 @@ help:
 	@echo "make data     - build the procedural SDF dataset of PROFILE"
 	@echo "make train    - retrain the shipped checkpoints from scratch (PROFILE=$(PROFILE))"
 	@echo "make bench    - run the benchmarks in bench/"
+	@echo "make bench-quick - every benchmark in its --quick mode (seconds; make test runs them too)"
 
 setup: $(STAMP)
 
@@ -49,6 +50,9 @@ train: $(STAMP)
 
 bench: $(STAMP)
 	cd $(ROOT) && for b in bench/[!_]*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+bench-quick: $(STAMP)
+	cd $(ROOT) && for b in bench/[!_]*.py; do echo "== $$b --quick"; $(PY) $$b --quick || exit 1; done
 
 clean-build:
 	rm -rf $(ROOT)build

@@ -1,7 +1,7 @@
 """Dataset build throughput (procedural shapes per minute) and how whole the data is.
 
     .venv/bin/python bench/dataset.py [--count 8] [--resolutions 32,64] [--workers 1,2]
-                                      [--bands exact,0.125] [--pieces] [--json PATH]
+                                      [--bands exact,0.125] [--pieces] [--json PATH] [--quick]
 
 Builds ``count`` shapes of each class (chair, table, car) from scratch into a temporary folder
 with :func:`paper_repro.data.build.build_dataset`, the same code path as ``paper-repro data``:
@@ -36,6 +36,8 @@ from paper_repro.data import build_dataset, load_split, make_shape
 from paper_repro.mesh import field_to_mesh
 from paper_repro.metrics import largest_piece_share
 
+from _common import parse_with_quick  # bench/_common.py
+
 
 def per_shape_seconds(category: str, resolution: int, band: float | None = None, n: int = 3) -> float:
     """Mean seconds of generate + normalise + SDF for one shape, in this process."""
@@ -55,7 +57,7 @@ def piece_shares(dataset, category: str) -> dict:
             "min": float(shares.min())}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=8, help="shapes per class (default 8, i.e. 24 shapes)")
     parser.add_argument("--resolutions", default="32,64")
@@ -63,7 +65,7 @@ def main() -> None:
     parser.add_argument("--bands", default="exact", help="comma-separated: exact, or a band in unit-cube units")
     parser.add_argument("--pieces", action="store_true", help="also measure the largest-piece share of the data")
     parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args()
+    args = parse_with_quick(parser, argv, {"count": 1, "resolutions": "16", "workers": "1", "pieces": True})
     counts = [int(w) for w in args.workers.split(",")] if args.workers else [len(os.sched_getaffinity(0))]
     bands = [None if b == "exact" else float(b) for b in args.bands.split(",")]
     rows = []

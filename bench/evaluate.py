@@ -1,7 +1,7 @@
 """Time the ablation of one class and measure its peak memory.
 
     .venv/bin/python bench/evaluate.py [--profile cpu] [--category chair] [--n N] [--boot 1000]
-                                       [--points 2048] [--tracemalloc] [--json PATH]
+                                       [--points 2048] [--tracemalloc] [--json PATH] [--quick]
 
 The dataset and the models are made ready first, untimed (the shipped checkpoints for the
 ``cpu`` profile; a ``cpu`` run refuses to start without them rather than train for hours;
@@ -32,7 +32,7 @@ from paper_repro.evaluation import evaluate
 from paper_repro.paths import WEIGHTS_NAME, checkpoint_dir
 from paper_repro.pretrained import ensure_trained
 
-from _common import machine, write_json  # bench/_common.py
+from _common import machine, parse_with_quick, write_json  # bench/_common.py
 
 
 def max_rss_mib() -> float:
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--tracemalloc", action="store_true", help="also trace numpy/Python allocations")
     parser.add_argument("--json", type=Path, default=None, help="also write the numbers here")
-    args = parser.parse_args(argv)
+    args = parse_with_quick(parser, argv, {"profile": "smoke", "n": 4, "boot": 20, "points": 256})
 
     if args.profile != "smoke":
         missing = [k for k in ("lfg", "hfg", "voxel")

@@ -1,6 +1,6 @@
 """Fault injection against the real ``paper-repro data`` command: kill -9, Ctrl-C, a full disk.
 
-    .venv/bin/python bench/faults.py [--resolution 32] [--count 8] [--json PATH]
+    .venv/bin/python bench/faults.py [--resolution 32] [--count 8] [--json PATH] [--quick]
 
 Each case runs the command in a subprocess on a scratch folder, injects the fault, checks what
 it left behind, reruns the same command and checks that the dataset is byte-identical to one
@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import write_json
+from _common import parse_with_quick, write_json
 
 from paper_repro import paths
 
@@ -72,12 +72,12 @@ def wait_for_records(proc: subprocess.Popen, out: Path, n: int, timeout: float =
         time.sleep(0.02)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=32)
     parser.add_argument("--count", type=int, default=8)
     parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args()
+    args = parse_with_quick(parser, argv, {"resolution": 16, "count": 3})
     results, ok = {}, True
 
     def check(case: str, passed: bool, detail: str) -> None:
@@ -125,7 +125,7 @@ def main() -> int:
 
         # a full disk (file-size limit: writes fail with EFBIG)
         out = tmp / "full"
-        limit = 64 * 1024  # below one 32^3 field (131 kB)
+        limit = 2 * args.resolution**3  # half of one float32 field
 
         def small_disk() -> None:
             resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))

@@ -1,6 +1,6 @@
 """Time the test-time chain per shape: z -> field, field -> mesh, mesh -> PNG, and all three.
 
-    .venv/bin/python bench/sample.py [--n 8] [--batch-size 8] [--size 512] [--profiles cpu,cpu64,paper]
+    .venv/bin/python bench/sample.py [--n 8] [--batch-size 8] [--size 512] [--profiles cpu,cpu64,paper] [--quick]
 
 Generators are randomly initialised (their cost does not depend on the weights). A random
 network's field is noise whose zero set ranges from a few to ~250k triangles, far from a
@@ -29,7 +29,7 @@ from paper_repro.models import build_models
 from paper_repro.render import Renderer
 from paper_repro.sampling import Sampler
 
-from _common import machine, write_json  # bench/_common.py
+from _common import machine, parse_with_quick, write_json  # bench/_common.py
 
 
 def bench_profile(name: str):
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
     parser.add_argument("--size", type=int, default=512, help="image side in pixels")
     parser.add_argument("--profiles", default="cpu,cpu64,paper")
     parser.add_argument("--json", type=Path, help="also write the rows here")
-    args = parser.parse_args(argv)
+    args = parse_with_quick(parser, argv, {"n": 2, "batch_size": 2, "size": 64, "profiles": "smoke"})
     rows = []
     with Renderer(size=(args.size, args.size)) as renderer:
         for name in args.profiles.split(","):

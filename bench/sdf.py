@@ -1,7 +1,7 @@
 """Benchmark: ``paper_repro.geometry.mesh_to_sdf`` (exact and banded) against ``igl.signed_distance``.
 
     python bench/sdf.py [--resolutions 64 128] [--repeat 3] [--meshes spot.obj counter.stl]
-                        [--large 2 3] [--memory] [--profile] [--no-winding]
+                        [--large 2 3] [--memory] [--profile] [--no-winding] [--quick]
 
 On the test meshes of ``assets/meshes`` and on spot.obj subdivided ``--large`` times (each
 subdivision quadruples the faces: 2 -> 94k, 3 -> 375k faces), each normalized by
@@ -55,6 +55,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from paper_repro.geometry import load_mesh, mesh_to_sdf, normalize_mesh  # noqa: E402
 from paper_repro.grid import grid_points  # noqa: E402
 from paper_repro.paths import MESHES_DIR  # noqa: E402
+
+from _common import parse_with_quick  # noqa: E402  (bench/_common.py)
 
 MESHES = ("chair_6boxes.obj", "fuze.obj", "spot.obj", "spot_holes.obj", "counter.stl")
 BANDS = {"band .25": 0.25, "band .125": 0.125, "band 3v": 3 / 32}
@@ -122,7 +124,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-winding", dest="winding", action="store_false",
                     help="skip the last table (exact vs fast winding number, sign modes)")
     ap.add_argument("--rss-child", nargs=3, metavar=("MESH", "R", "METHOD"), help=argparse.SUPPRESS)
-    args = ap.parse_args(argv)
+    args = parse_with_quick(ap, argv, {"resolutions": [16], "repeat": 1, "meshes": ["chair_6boxes.obj"], "large": [0],
+                                       "memory": True, "memory_methods": ["ours"], "profile": True})
     if args.rss_child:
         return rss_child(*args.rss_child)
 

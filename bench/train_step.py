@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/train_step.py [--profiles smoke,cpu,paper] [--kinds lfg,hfg,voxel]
                                          [--steps 2] [--budget 3] [--paper-batch 2] [--threads 2]
-                                         [--json PATH]
+                                         [--[no-]layers] [--json PATH] [--quick]
 
 For every (profile, model) it reports
 
@@ -56,8 +56,9 @@ from torch import nn
 from paper_repro.config import Profile, load_profile
 from paper_repro.models import build_models
 from paper_repro.training import KINDS, TrainData, Trainer
+from paper_repro.training.gan import SkipRule
 
-from _common import machine, write_json  # bench/_common.py
+from _common import machine, parse_with_quick, write_json  # bench/_common.py
 
 _FLOP_LAYERS = (nn.Conv3d, nn.ConvTranspose3d, nn.Linear)
 
@@ -164,13 +165,14 @@ def measure(kind: str, profile: Profile, steps: int, d_trained: bool, budget: fl
     b = profile.train.batch_size
     # ours skips when the previous accuracy exceeds the threshold, the reference when the
     # current one does: 1.0 never skips, -1.0 always does (ours from its second step on).
+    # -1.0 is no profile's value (d_skip_accuracy is in [0, 1]), so it goes to the rule itself.
     threshold = 1.0 if d_trained else -1.0
-    profile = dataclasses.replace(profile, train=dataclasses.replace(profile.train, d_skip_accuracy=threshold))
     torch.manual_seed(0)
     g, d = build_models(kind, profile)
     g_ref, d_ref = copy.deepcopy(g), copy.deepcopy(d)
     data = fake_data(kind, profile, 2 * b)
     ours = Trainer(spec, g, d, data, profile, seed=0)
+    ours.skip = SkipRule(threshold)
     ref = ReferenceLoop(g_ref, d_ref, profile, spec.z_dim is None, spec.l1_lambda(profile), threshold)
     real, cond = data.real[:b], None if data.cond is None else data.cond[:b]
     z = None if spec.z_dim is None else torch.rand(b, spec.z_dim(profile)) * 2 - 1
@@ -262,7 +264,7 @@ def lfg_layer_table(profile: Profile, batch: int) -> list[dict]:
     return rows
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--profiles", default="smoke,cpu,paper")
     parser.add_argument("--kinds", default="lfg,hfg,voxel")
@@ -270,8 +272,11 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=3.0, help="seconds per loop that cheap steps repeat for")
     parser.add_argument("--paper-batch", type=int, default=2)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--layers", action=argparse.BooleanOptionalAction, default=None,
+                        help="the per-layer table of the paper LFG (default: when paper is among --profiles)")
     parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args()
+    args = parse_with_quick(parser, argv, {"profiles": "smoke", "steps": 1, "budget": 0.0, "layers": True,
+                                                 "paper_batch": 1})
     torch.set_num_threads(args.threads)
     t_start = time.perf_counter()
     peak = matmul_peak()
@@ -300,7 +305,7 @@ def main() -> None:
                       f"{'on' if d_trained else 'skip'} | {r['ours']:.3f} | {r['ref']:.3f} | "
                       f"{r['ref'] / r['ours']:.2f} | {r['ref_cpu'] / r['ours_cpu']:.2f} | {gfs:.1f} | "
                       f"{100 * gfs / peak:.0f} |", flush=True)
-    if "paper" in args.profiles.split(",") and "lfg" in args.kinds.split(","):
+    if "lfg" in args.kinds.split(",") and (args.layers or (args.layers is None and "paper" in args.profiles.split(","))):
         print(f"\nPaper LFG forward passes, batch {args.paper_batch}, per layer:\n")
         print("| layer | output | ms | GFLOP/s |")
         print("|---|---|---|---|")
