@@ -11,7 +11,7 @@ from conftest import sphere_sdf
 from paper_repro import metrics as M
 from paper_repro.grid import grid_points
 from paper_repro.mesh import field_to_mesh
-from paper_repro.metrics import chamfer, sets
+from paper_repro.metrics import chamfer, sets, stats
 
 
 def _lattice(n_side: int = 3, spacing: float = 1.0) -> np.ndarray:
@@ -271,20 +271,50 @@ def test_bootstrap_ci_of_a_mean():
         M.bootstrap_ci(lambda i: 0.0)
 
 
-def test_centred_intervals_sit_on_the_estimate_and_respect_bounds():
+def test_intervals_hold_the_estimate_and_respect_bounds():
     rng = np.random.default_rng(10)
     values = rng.exponential(1.0, size=60)
     ci = M.per_sample_interval(values, n_boot=300, seed=0)
     assert ci["estimate"] == pytest.approx(values.mean()) and ci["n"] == 60 and "n_reference" not in ci
     assert ci["low"] < ci["estimate"] < ci["high"]
+    assert ci["high"] - ci["estimate"] > ci["estimate"] - ci["low"], "the mean of a right-skewed sample"
     median = M.per_sample_interval(np.append(values, np.nan), n_boot=300, seed=0, reduce=np.median)
     assert median["estimate"] == pytest.approx(np.median(values)) and median["n"] == 60  # NaN left out
-    # A shift past a bound is clipped to it; the ends never cross the estimate.
-    out = M.centred_interval(0.95, 0.9, 1.0, 0.02, median=0.9, sizes=(10, 12), bounds=(0.0, 1.0))
+    # Ends are clipped to the bounds and never cross the estimate; the median is not used any more.
+    out = M.centred_interval(0.95, 0.97, 1.2, 0.02, median=0.5, sizes=(10, 12), bounds=(0.0, 1.0))
     assert out == {"estimate": 0.95, "low": 0.95, "high": 1.0, "std": 0.02, "n": 10, "n_reference": 12}
-    assert M.per_sample_interval(np.ones(8), n_boot=50, seed=0)["low"] == 1.0
+    assert M.per_sample_interval(np.ones(8), n_boot=50, seed=0) == {"estimate": 1.0, "low": 1.0, "high": 1.0,
+                                                                     "std": 0.0, "n": 8}
+    assert M.per_sample_interval([2.0], n_boot=50, seed=0)["high"] == 2.0  # one value: no spread
     assert M.per_sample_interval([np.nan], n_boot=50, seed=0) is None
     assert M.centred_bootstrap_interval(lambda i: np.nan, (5,), n_boot=50, seed=0) is None
+
+
+def _coverage(method, draw, reduce, truth, n=30, datasets=300):
+    """Share of 95 % intervals of ``reduce`` over ``n`` values of ``draw`` that hold ``truth``."""
+    rng = np.random.default_rng(1)
+    hits = 0
+    for k in range(datasets):
+        v = draw(rng, n)
+        ci = M.bootstrap_ci(lambda i: reduce(v[i], axis=-1), (n,), n_boot=500, seed=k, method=method,
+                            vectorized=True)
+        hits += ci.low <= truth <= ci.high
+    return hits / datasets
+
+
+@pytest.mark.slow
+def test_the_interval_method_covers_known_truths():
+    """The coverage study that chose :data:`paper_repro.metrics.stats.METHOD` (its table is in
+    the module docstring): its 95 % intervals hold the mean of a normal and of an exponential,
+    and the median of an exponential, in 0.95 +- 0.05 of 300 data sets; the basic interval,
+    on the skewed median, does not."""
+    normal, exponential = (lambda r, n: r.normal(0.0, 1.0, n)), (lambda r, n: r.exponential(1.0, n))
+    truths = {"normal mean": (normal, np.mean, 0.0), "exponential mean": (exponential, np.mean, 1.0),
+              "exponential median": (exponential, np.median, np.log(2.0))}
+    for name, case in truths.items():
+        coverage = _coverage(stats.METHOD, *case)
+        assert abs(coverage - 0.95) <= 0.05, (name, coverage)
+    assert _coverage("basic", *truths["exponential median"]) < 0.90
 
 
 def test_bootstrap_point_set_metrics():
@@ -315,10 +345,11 @@ def test_bootstrap_one_nna_ignores_duplicates():
     idx = np.repeat(np.arange(8), 2)
     nna = sets._one_nna(d.gen_ref, d.gen_gen, d.ref_ref, idx, idx)
     assert nna["accuracy"] == 0.0
-    # I.i.d. sets: replicates stay near 1 / 2 instead of drifting up with the duplicates.
+    # I.i.d. sets: replicates stay near 1 / 2 instead of drifting up to 1 with the duplicates
+    # (which would leave every replicate above the estimate, and the interval above 0.75).
     d = M.point_set_distances(_clouds(rng, 20), _clouds(rng, 20))
     ci = M.bootstrap_point_set_metrics(d, n_boot=200)["one_nna_cd"]
-    assert ci.low < 0.5 < ci.high < 0.75
+    assert ci.low < ci.estimate < ci.high < 0.75
 
 
 # ---- spectral fidelity ------------------------------------------------------------------
