@@ -36,3 +36,6 @@ train:
   steps: 2000
   checkpoint_every: 200
   log_every: 10
+render:
+  # 512 px a shape (Fig. 4: 2048 px, atlases of 512 texels per unit): sharp enough on a CPU.
+  size: 512

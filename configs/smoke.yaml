@@ -21,3 +21,5 @@ train:
   steps: 4
   checkpoint_every: 2
   log_every: 1
+render:
+  size: 96

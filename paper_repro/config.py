@@ -38,6 +38,7 @@ __all__ = [
     "HFGConfig",
     "TrainConfig",
     "TrainOverrides",
+    "RenderConfig",
     "Profile",
     "ConfigError",
     "PROFILES",
@@ -232,6 +233,25 @@ class TrainOverrides:
 
 
 @dataclass(frozen=True)
+class RenderConfig:
+    """How large the figures' renders are (:mod:`paper_repro.render`).
+
+    ``size`` is the side in pixels of one render of one shape (a sample, a stage of the
+    pipeline); the furniture scene of Fig. 4 is drawn at ``scene_scale`` times that side. The
+    texture atlases of Fig. 4 are baked at ``size`` texels per world unit of length (about
+    one texel per pixel of a single render). The paper gives no render size; 640 is ours.
+    """
+
+    size: int = 640
+    scene_scale: int = 4
+
+    def __post_init__(self) -> None:
+        for key, value, hi in (("size", self.size, 8192), ("scene_scale", self.scene_scale, 16)):
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= hi:
+                raise ConfigError(f"render.{key} must be an integer in [1, {hi}], got {value!r}")
+
+
+@dataclass(frozen=True)
 class Profile:
     """Everything one run needs. ``voxel`` and ``voxel_train`` configure the Wu et al. 3D-GAN
     baseline (its network, and where its optimisation differs from ``train``)."""
@@ -244,6 +264,7 @@ class Profile:
     voxel: GeneratorConfig = field(default_factory=lambda: GeneratorConfig(kernel_size=4))
     train: TrainConfig = field(default_factory=TrainConfig)
     voxel_train: TrainOverrides = field(default_factory=TrainOverrides)
+    render: RenderConfig = field(default_factory=RenderConfig)
 
     def train_for(self, kind: str) -> TrainConfig:
         """The :class:`TrainConfig` model ``kind`` trains with: ``train``, and for the voxel

@@ -23,8 +23,11 @@ BENCHES = sorted(p.name for p in BENCH_DIR.glob("[!_]*.py"))
 NEEDS_GL = {"sample.py"}  # renders its meshes
 
 
-def test_every_bench_is_listed():
-    assert BENCHES == ["dataset.py", "evaluate.py", "faults.py", "sample.py", "sdf.py", "train_step.py"]
+def test_every_bench_has_a_quick_mode():
+    assert {"dataset.py", "evaluate.py", "faults.py", "sample.py", "sdf.py", "train_step.py"} <= set(BENCHES)
+    lacking = [name for name in BENCHES if "--quick" not in (BENCH_DIR / name).read_text()
+               and "parse_with_quick" not in (BENCH_DIR / name).read_text()]
+    assert not lacking, f"benches without --quick: {lacking}"
 
 
 @pytest.mark.bench

@@ -6,11 +6,15 @@ colour, never pixel by pixel, and skipped with the reason where there is no offs
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
 
 from conftest import needs_gl, sphere_sdf
+from paper_repro.config import ConfigError, RenderConfig, load_profile
+from paper_repro.render import texture as texture_module
 from paper_repro.render import (
     SCENE_COLORS,
     compose_scene,
@@ -20,6 +24,7 @@ from paper_repro.render import (
     render_size,
     render_stages,
     stage_meshes,
+    texels_per_unit,
 )
 from paper_repro.sampling import Stages
 from paper_repro.spectral import split
@@ -35,9 +40,23 @@ def sphere_stages(n: int = 3) -> Stages:
 
 
 # --------------------------------------------------------------------------- without GL
-def test_render_size_depends_on_profile():
-    assert render_size("smoke")[0] < render_size("cpu")[0] < render_size("paper")[0]
-    assert render_size("cpu", scale=3) == (3 * render_size("cpu")[0],) * 2
+def test_render_size_comes_from_the_profile():
+    smoke, cpu, paper = (load_profile(n).render for n in ("smoke", "cpu", "paper"))
+    assert render_size(smoke)[0] < render_size(cpu)[0] < render_size(paper)[0] == RenderConfig().size
+    assert render_size(cpu, scale=3) == (3 * cpu.size,) * 2
+    assert texels_per_unit(cpu) == cpu.size
+    assert render_size(load_profile("cpu", render={"size": 200}).render) == (200, 200)
+    with pytest.raises(ConfigError, match=r"render.size must be an integer in \[1, 8192\], got 0"):
+        load_profile("cpu", render={"size": 0})
+
+
+def test_texture_does_not_import_the_scene_module():
+    """The circle render.scene <-> render.texture (through render_size) is gone."""
+    import ast
+
+    tree = ast.parse(Path(texture_module.__file__).read_text())
+    imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    assert "scene" not in imported and not any(m and m.endswith(".scene") for m in imported)
 
 
 def test_stage_meshes_keeps_a_cell_for_fields_without_surface():

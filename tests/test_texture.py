@@ -1,5 +1,6 @@
 """UV unwrapping, procedural textures, textured renders and export
-(:mod:`paper_repro.render.texture`, and the textured path of :func:`paper_repro.render.render_scene`).
+(:mod:`paper_repro.render.materials`, :mod:`~paper_repro.render.texture`,
+:mod:`~paper_repro.render.export`, and the textured path of :func:`paper_repro.render.render_scene`).
 
 Unwrapping is checked on analytic shapes (a sphere and a box from ``trimesh.creation``): UVs
 inside the unit square, no face collapsed, the same texel density on every chart. Baking is
@@ -16,7 +17,7 @@ import trimesh
 from conftest import needs_gl
 
 from paper_repro.render import SCENE_COLORS, Scene, compose_scene, render_scene
-from paper_repro.render.texture import (
+from paper_repro.render import (
     MATERIALS,
     bake,
     chart_labels,

@@ -39,6 +39,8 @@ from .sets import (
     point_set_metrics,
 )
 from .stats import (
+    INTERVAL,
+    METHOD,
     ConfidenceInterval,
     bootstrap_ci,
     centred_bootstrap_interval,

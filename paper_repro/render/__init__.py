@@ -1,9 +1,11 @@
-"""Rendering: offscreen GL with fixed cameras (:mod:`.gl`), UV unwrapping and procedural
-textures (:mod:`.texture`), then renders of many shapes and scenes (:mod:`.scene`).
+"""Rendering: offscreen GL with fixed cameras (:mod:`.gl`), procedural materials
+(:mod:`.materials`), UV unwrapping and baking (:mod:`.texture`), export of textured meshes
+(:mod:`.export`), then renders of many shapes and scenes (:mod:`.scene`).
 
 :mod:`.gl` owns the GL platform (import pyrender only through it) and draws one mesh per
-call; :mod:`.texture` unwraps meshes with xatlas, bakes seeded wood, fabric and leather into
-their atlases and exports them (OBJ + MTL + PNG, GLB); :mod:`.scene` renders sample batches,
+call; :mod:`.materials` are seeded solid wood, fabric and leather; :mod:`.texture` unwraps
+meshes with xatlas and bakes a material into their atlases; :mod:`.export` writes them (OBJ +
+MTL + PNG, GLB); :mod:`.scene` renders sample batches,
 composes furniture scenes (textured or in flat colours) and crops renders to a common box;
 :mod:`.view` gives interactive, self-contained 3D views for notebooks (:func:`show`).
 Matplotlib layout of the renders lives in :mod:`paper_repro.figures.layout`.
@@ -22,32 +24,33 @@ from .gl import (
     render_mesh,
     select_platform,
 )
-from .texture import (
+from .materials import (
     CATEGORY_MATERIALS,
     MATERIALS,
-    MAX_ATLAS_SIDE,
-    TEXTURED_DIRNAME,
-    TEXTURE_PADDING,
     FabricMaterial,
     LeatherMaterial,
-    UVAtlas,
     WoodMaterial,
+    as_material,
+    fbm,
+    value_noise,
+)
+from .texture import (
+    BAKE_SAMPLES,
+    MAX_ATLAS_SIDE,
+    TEXTURE_PADDING,
+    UVAtlas,
     bake,
     chart_labels,
     chart_texel_density,
-    export_textured,
-    fbm,
     is_textured,
     seamless_normals,
     texels_per_unit,
     texture_mesh,
     texture_meshes,
-    textured_dir,
     unwrap,
-    value_noise,
 )
+from .export import TEXTURED_DIRNAME, export_textured, textured_dir
 from .scene import (
-    RENDER_SIZES,
     SCENE_COLORS,
     SCENE_VIEW,
     Scene,
@@ -62,7 +65,7 @@ from .scene import (
 )
 from .view import show
 
-from . import gl, scene, texture
+from . import export, gl, materials, scene, texture
 
 #: What the modules export, together.
-__all__ = [*gl.__all__, *texture.__all__, *scene.__all__, "show"]
+__all__ = [*gl.__all__, *materials.__all__, *texture.__all__, *export.__all__, *scene.__all__, "show"]

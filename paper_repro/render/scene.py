@@ -16,11 +16,11 @@ from typing import Sequence
 
 import numpy as np
 
+from ..config import RenderConfig
 from .gl import Renderer, View, render_mesh
 from .texture import is_textured, seamless_normals
 
 __all__ = [
-    "RENDER_SIZES",
     "render_size",
     "stage_meshes",
     "placeholder_image",
@@ -34,13 +34,10 @@ __all__ = [
     "crop_common",
 ]
 
-#: Side in pixels of one render, by profile: small for smoke runs, sharper at paper size.
-RENDER_SIZES = {"smoke": 96, "cpu": 512, "paper": 640}
-
-
-def render_size(profile_name: str, scale: int = 1) -> tuple[int, int]:
-    """``(H, W)`` of one render for ``profile_name`` (256 px for unknown profiles), times ``scale``."""
-    side = RENDER_SIZES.get(profile_name, 256) * int(scale)
+def render_size(render: RenderConfig, scale: int = 1) -> tuple[int, int]:
+    """``(H, W)`` of one render: the profile's ``render.size`` square, times ``scale`` (e.g.
+    ``render.scene_scale`` for the furniture scene)."""
+    side = int(render.size) * int(scale)
     return side, side
 
 

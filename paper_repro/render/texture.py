@@ -5,11 +5,12 @@ A mesh is cut into charts and packed into one atlas by ``xatlas`` (:func:`unwrap
 chart scaled by its area in the world, so that one texel covers the same surface everywhere
 (``texels_per_unit`` texels per world unit of length). The texture is then *baked*
 (:func:`bake`): each texel is mapped back to the 3-D point it shows, and a procedural solid
-material (:data:`MATERIALS`: wood, fabric, leather; seeded, no image is downloaded) is
+material (:data:`paper_repro.render.materials.MATERIALS`: wood, fabric, leather) is
 evaluated there. Because the colour is a function of the 3-D point, both sides of a chart
 seam get the same colour; the texels just outside each chart are baked by extrapolating its
 triangles, and the rest of the atlas is filled from the nearest chart, so bilinear filtering
-and mipmaps never read a background colour at a seam.
+and mipmaps never read a background colour at a seam. Export to files is
+:mod:`paper_repro.render.export`'s.
 
 Frames: meshes are in the unit-cube world frame of :mod:`paper_repro.grid` (``+y`` up).
 UVs follow OpenGL and glTF: ``(0, 0)`` is the bottom-left corner of the image, ``u`` to the
@@ -29,27 +30,17 @@ True
 from __future__ import annotations
 
 import math
-import os
-from dataclasses import dataclass
-from pathlib import Path
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..io import atomic_write_bytes, atomic_write_text
-from ..paths import build_dir
+from ..config import RenderConfig
+from .materials import as_material
 
 __all__ = [
-    "TEXTURED_DIRNAME",
     "TEXTURE_PADDING",
     "MAX_ATLAS_SIDE",
-    "value_noise",
-    "fbm",
-    "WoodMaterial",
-    "FabricMaterial",
-    "LeatherMaterial",
-    "MATERIALS",
-    "CATEGORY_MATERIALS",
     "texels_per_unit",
     "UVAtlas",
     "unwrap",
@@ -61,200 +52,19 @@ __all__ = [
     "texture_meshes",
     "is_textured",
     "seamless_normals",
-    "textured_dir",
-    "export_textured",
 ]
 
-#: Folder under :func:`paper_repro.paths.build_dir` that holds exported textured meshes.
-TEXTURED_DIRNAME = "textured"
 #: Texels between two charts of an atlas: enough for bilinear filtering and two mip levels.
 TEXTURE_PADDING = 4
 #: Largest side of an atlas in texels; a mesh too large for it gets a lower texel density.
 MAX_ATLAS_SIDE = 4096
 
 
-def texels_per_unit(profile_name: str) -> int:
-    """Texel density of ``profile_name``, in texels per world unit of length: one texel per
-    pixel of a single-object render, whose camera frames the unit cube
-    (:func:`paper_repro.render.render_size`; about 1.5 per pixel in the furniture scene of
-    Fig. 4)."""
-    from .scene import render_size  # scene imports this module
-
-    return render_size(profile_name)[0]
-
-
-# --------------------------------------------------------------------------- noise
-_LATTICE = 256  # period of the noise lattice, in lattice cells
-
-
-def _fade(t: np.ndarray) -> np.ndarray:
-    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)  # quintic: C2-continuous between cells
-
-
-def value_noise(points: np.ndarray, seed: int) -> np.ndarray:
-    """Seeded value noise on the integer lattice: random values at lattice points,
-    interpolated with a quintic fade.
-
-    Parameters
-    ----------
-    points : (N, 3) float, in lattice units (one cell per unit).
-    seed : selects the lattice values.
-
-    Returns
-    -------
-    (N,) float64 in [0, 1], continuous in ``points``, periodic with period 256.
-    """
-    rng = np.random.default_rng(seed)
-    perm = rng.permutation(_LATTICE)
-    values = rng.random(_LATTICE)
-    p = np.asarray(points, dtype=np.float64)
-    cell = np.floor(p)
-    f = _fade(p - cell)
-    i = cell.astype(np.int64) % _LATTICE
-    out = np.zeros(len(p))
-    for corner in range(8):
-        d = [(corner >> k) & 1 for k in range(3)]
-        h = perm[(perm[(perm[(i[:, 0] + d[0]) % _LATTICE] + i[:, 1] + d[1]) % _LATTICE] + i[:, 2] + d[2]) % _LATTICE]
-        w = np.prod([f[:, k] if d[k] else 1.0 - f[:, k] for k in range(3)], axis=0)
-        out += w * values[h]
-    return out
-
-
-def fbm(points: np.ndarray, seed: int, octaves: int = 4, gain: float = 0.5) -> np.ndarray:
-    """Fractal sum of :func:`value_noise` octaves (each twice the frequency, ``gain`` times
-    the amplitude of the last, with its own seed); ``points`` (N, 3) in units of the first
-    octave's cell. Returns (N,) float64 in [0, 1]."""
-    total, amplitude, norm = np.zeros(len(points)), 1.0, 0.0
-    for k in range(octaves):
-        total += amplitude * value_noise(np.asarray(points) * 2.0**k, seed + 7919 * k)
-        norm += amplitude
-        amplitude *= gain
-    return total / norm
-
-
-def _smoothstep(lo: float, hi: float, x: np.ndarray) -> np.ndarray:
-    t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
-
-
-def _mix(a: Sequence[float], b: Sequence[float], t: np.ndarray) -> np.ndarray:
-    """(N, 3): ``a`` where ``t`` = 0, ``b`` where ``t`` = 1."""
-    return np.asarray(a)[None] * (1.0 - t[:, None]) + np.asarray(b)[None] * t[:, None]
-
-
-# --------------------------------------------------------------------------- materials
-@dataclass(frozen=True)
-class WoodMaterial:
-    """Solid wood: growth rings round a log axis along the grain, warped by noise, with fine
-    pores along the grain and a slow colour drift.
-
-    The grain runs along the longer horizontal extent (``x`` or ``z``) of the surface's box
-    (``bounds``); the log's axis passes below it, so a table top shows long, gently curved grain
-    lines and its edges show the rings' arcs. Lengths are in world units; colours linear RGB.
-    """
-
-    name: str = "wood"
-    light: tuple = (0.66, 0.47, 0.30)
-    dark: tuple = (0.36, 0.22, 0.12)
-    ring_spacing: float = 0.03
-    roughness: float = 0.55
-
-    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int, bounds=None) -> np.ndarray:
-        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3); ``normals`` (N, 3) are unused.
-        ``bounds`` (2, 3), the box of the whole surface, places the log (default: the points' box)."""
-        p = np.asarray(points, dtype=np.float64)
-        if len(p) == 0:
-            return np.zeros((0, 3))
-        lo, hi = (p.min(axis=0), p.max(axis=0)) if bounds is None else np.asarray(bounds, dtype=np.float64)
-        ext = hi - lo
-        along, across = (0, 2) if ext[0] >= ext[2] else (2, 0)
-        rng = np.random.default_rng(seed)
-        axis_y = lo[1] - rng.uniform(0.3, 0.8) * max(ext[1], 0.1)
-        axis_c = (lo[across] + hi[across]) / 2 + rng.uniform(-0.5, 0.5) * max(ext[across], 0.1)
-        grain = p[:, [along, 1, across]]  # (along the grain, up, across)
-        warp = fbm(grain * np.array([1.5, 6.0, 6.0]), seed + 1, octaves=3) - 0.5
-        radius = np.hypot(p[:, 1] - axis_y, p[:, across] - axis_c) + 2.5 * self.ring_spacing * warp
-        phase = np.mod(radius / self.ring_spacing, 1.0)
-        late = _smoothstep(0.55, 0.9, phase) * (1.0 - _smoothstep(0.93, 1.0, phase))  # dark late wood
-        pores = fbm(grain * np.array([6.0, 120.0, 120.0]), seed + 2, octaves=2)
-        drift = fbm(grain * np.array([2.0, 3.0, 3.0]), seed + 3, octaves=2)
-        t = np.clip(0.62 * late + 0.38 * _smoothstep(0.35, 0.75, pores), 0.0, 1.0)
-        return np.clip(_mix(self.light, self.dark, t) * (0.85 + 0.3 * drift)[:, None], 0.0, 1.0)
-
-
-@dataclass(frozen=True)
-class FabricMaterial:
-    """Upholstery fabric: a plain weave of yarns ``pitch`` apart with slightly uneven yarns
-    and faint mottling.
-
-    The weave is projected along the world axes and blended by the normal (tri-planar), so it
-    needs no surface parametrisation and is the same on both sides of a chart seam.
-    """
-
-    name: str = "fabric"
-    color: tuple = (0.36, 0.46, 0.62)
-    pitch: float = 0.009
-    roughness: float = 0.9
-
-    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int, bounds=None) -> np.ndarray:
-        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3) with unit ``normals`` (N, 3);
-        ``bounds`` is unused."""
-        p = np.asarray(points, dtype=np.float64)
-        n = np.abs(np.asarray(normals, dtype=np.float64))
-        weights = n**4 / np.maximum((n**4).sum(axis=1, keepdims=True), 1e-12)
-        shade = np.zeros(len(p))
-        rng = np.random.default_rng(seed)
-        yarn = 1.0 + 0.16 * (rng.random((3, _LATTICE)) - 0.5)  # per-yarn brightness
-        for k in range(3):  # the weave on the plane across axis k
-            u, v = (p[:, (k + 1) % 3] / self.pitch, p[:, (k + 2) % 3] / self.pitch)
-            iu, iv = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-            fu, fv = u - iu, v - iv
-            warp_up = (iu + iv) % 2 == 0  # plain weave: warp and weft alternate cell by cell
-            across = np.where(warp_up, fv, fu)  # across the visible yarn
-            along = np.where(warp_up, fu, fv)
-            bulge = np.sqrt(np.clip(np.sin(np.pi * across), 0.0, 1.0)) * (0.85 + 0.15 * np.sin(np.pi * along))
-            which = np.where(warp_up, iv, iu) % _LATTICE
-            shade += weights[:, k] * (0.7 + 0.3 * bulge) * yarn[k, which]
-        mottle = fbm(p * 12.0, seed + 1, octaves=3)
-        return np.clip(np.asarray(self.color)[None] * (shade * (0.95 + 0.2 * mottle))[:, None], 0.0, 1.0)
-
-
-@dataclass(frozen=True)
-class LeatherMaterial:
-    """Leather: a fine pebbled grain (ridged noise: dark creases where the noise crosses its
-    middle) over a slow mottling of tone."""
-
-    name: str = "leather"
-    color: tuple = (0.30, 0.16, 0.09)
-    grain: float = 90.0  # noise cells per world unit
-    roughness: float = 0.45
-
-    def __call__(self, points: np.ndarray, normals: np.ndarray, seed: int, bounds=None) -> np.ndarray:
-        """Linear RGB (N, 3) in [0, 1] at ``points`` (N, 3); ``normals`` (N, 3) and ``bounds``
-        are unused."""
-        p = np.asarray(points, dtype=np.float64)
-        ridge = np.abs(2.0 * fbm(p * self.grain, seed, octaves=2) - 1.0)
-        crease = 1.0 - _smoothstep(0.0, 0.12, ridge)
-        mottle = fbm(p * 5.0, seed + 1, octaves=3)
-        tone = (0.8 + 0.4 * mottle) * (1.0 - 0.45 * crease)
-        return np.clip(np.asarray(self.color)[None] * tone[:, None], 0.0, 1.0)
-
-
-#: The procedural materials by name: callables ``(points (N, 3), normals (N, 3), seed, bounds)
-#: -> (N, 3)`` linear RGB (``bounds`` (2, 3): the box of the whole surface), with ``name`` and
-#: ``roughness``.
-MATERIALS = {m.name: m for m in (WoodMaterial(), FabricMaterial(), LeatherMaterial())}
-#: The material of each furniture class in the rendered scene.
-CATEGORY_MATERIALS = {"table": "wood", "chair": "fabric"}
-
-
-def _material(material):
-    if isinstance(material, str):
-        try:
-            return MATERIALS[material]
-        except KeyError:
-            raise ValueError(f"unknown material {material!r} (known: {', '.join(MATERIALS)})") from None
-    return material
+def texels_per_unit(render: RenderConfig) -> int:
+    """Texel density of a profile's renders, in texels per world unit of length: one texel per
+    pixel of a single-object render of ``render.size`` pixels that spans the unit cube
+    (about 1.5 per pixel in the furniture scene of Fig. 4)."""
+    return int(render.size)
 
 
 # --------------------------------------------------------------------------- unwrap
@@ -440,7 +250,7 @@ def bake(vertices: np.ndarray, normals: np.ndarray, atlas: UVAtlas, material, se
     """
     from scipy.ndimage import distance_transform_edt
 
-    material = _material(material)
+    material = as_material(material)
     k = int(samples)
     if k < 1:
         raise ValueError(f"samples must be a positive integer, got {samples!r}")
@@ -498,7 +308,7 @@ def texture_mesh(mesh, material, *, seed: int, texels_per_unit: float):
 
     if len(mesh.faces) == 0:
         return mesh
-    material = _material(material)
+    material = as_material(material)
     mesh = mesh.copy()
     mesh.update_faces(mesh.nondegenerate_faces())
     mesh.remove_unreferenced_vertices()
@@ -540,45 +350,3 @@ def seamless_normals(mesh) -> np.ndarray:
     normals = sums[inverse]
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     return np.where(length > 1e-20, normals / np.maximum(length, 1e-20), [0.0, 1.0, 0.0])
-
-
-# --------------------------------------------------------------------------- export
-def textured_dir(profile_name: str) -> Path:
-    """Where the notebooks export textured meshes of ``profile_name``:
-    ``build_dir() / TEXTURED_DIRNAME / profile_name``."""
-    return build_dir() / TEXTURED_DIRNAME / profile_name
-
-
-def export_textured(mesh, stem: str | os.PathLike) -> dict:
-    """Write a textured mesh as ``<stem>.obj`` + ``<stem>.mtl`` + ``<stem>.png`` and as
-    ``<stem>.glb``, each file atomically (:mod:`paper_repro.io`).
-
-    The texture and the MTL are written before the OBJ that names them, so an OBJ on disk
-    always finds its material. Coordinates are the mesh's own (world frame, ``+y`` up, as
-    glTF wants).
-
-    Parameters
-    ----------
-    mesh : a textured trimesh (:func:`texture_mesh`).
-    stem : path without suffix; its folder is created.
-
-    Returns
-    -------
-    dict with keys ``obj``, ``mtl``, ``png``, ``glb``: the written paths.
-    """
-    from trimesh.exchange.obj import export_obj
-
-    if not is_textured(mesh):
-        raise ValueError("export_textured needs a mesh with UVs and a base-colour texture (see texture_mesh)")
-    stem = Path(stem)
-    mesh = mesh.copy()
-    mesh.visual.material.name = stem.name  # names the MTL's material and its PNG
-    mesh.vertex_normals = seamless_normals(mesh)
-    text, files = export_obj(mesh, include_normals=True, return_texture=True, mtl_name=f"{stem.name}.mtl")
-    paths = {}
-    for name in sorted(files, key=lambda n: n.endswith(".mtl")):  # image first, then the MTL
-        kind = Path(name).suffix.lstrip(".")
-        paths[kind] = atomic_write_bytes(stem.parent / name, files[name])
-    paths["obj"] = atomic_write_text(stem.with_suffix(".obj"), text)
-    paths["glb"] = atomic_write_bytes(stem.with_suffix(".glb"), mesh.export(file_type="glb"))
-    return paths

@@ -83,10 +83,12 @@ _REQUIRED = {
     WEIGHTS_FORMAT: ("kind", "step", "generator", "profile", "manifest_hash", "git_rev"),
 }
 
-#: Profile entries that may change between a run and its resumption: how long it runs and how
-#: often it reports. Everything else changes the trajectory, so it must match.
+#: Profile entries that may change between a run and its resumption: how long it runs, how
+#: often it reports and how its samples are rendered. Everything else changes the trajectory,
+#: so it must match.
 RESUMABLE_CHANGES = frozenset(
-    {"name", "train.steps", "train.checkpoint_every", "train.log_every", "train.num_threads"}
+    {"name", "train.steps", "train.checkpoint_every", "train.log_every", "train.num_threads", "render.size",
+     "render.scene_scale"}
 )
 
 #: Profile entries (keys or ``section.`` prefixes) that a model's training never reads: a run
