@@ -143,3 +143,24 @@ def test_surfaces_at_equal_depth_are_drawn_in_the_order_given(renderer):
             image = renderer.draw([(box.copy(), first, True), (box.copy(), second, True)], "front")
             inside = image[foreground(image)].astype(int)
             assert (inside[:, channel] > inside[:, 2 - channel]).all()
+
+
+@pytest.mark.render
+@needs_gl
+@pytest.mark.parametrize("view", ["three_quarter", "front", "top"])
+def test_a_camera_fitted_to_a_shapes_box_fills_the_image_without_clipping_it(renderer, view):
+    car = trimesh.creation.box(extents=(0.9, 0.3, 0.4))  # a car's proportions, off-centre
+    car.apply_translation([0.02, -0.3, 0.05])
+    framed, depth = renderer.render(car, view, depth=True, bounds=car.bounds)
+    mask = foreground(framed)
+    border = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
+    assert not border.any(), "the whole shape is in the image"
+    assert mask.mean() > 2 * foreground(renderer.render(car, view)).mean(), "much larger than in the unit cube's frame"
+    rows, cols = np.nonzero(mask)
+    assert abs(rows.mean() - (H - 1) / 2) < 0.08 * H and abs(cols.mean() - (W - 1) / 2) < 0.08 * W, "centred"
+    # Depth along the view axis: the nearest corner of the box is sum_i |dir_i| half_i nearer than its centre.
+    d = renderer.camera_distance(view, car.bounds)
+    near = d - float(np.abs(VIEWS[view].direction) @ (car.extents / 2))
+    seen = depth[mask & (depth > 0)]
+    assert seen.min() == pytest.approx(near, abs=0.01 * d)
+    assert seen.max() <= d + float(np.abs(VIEWS[view].direction) @ (car.extents / 2)) + 1e-3

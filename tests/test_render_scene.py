@@ -17,6 +17,9 @@ from paper_repro.config import ConfigError, RenderConfig, load_profile
 from paper_repro.render import texture as texture_module
 from paper_repro.render import (
     SCENE_COLORS,
+    UNIT_CUBE,
+    framing_bounds,
+    render_meshes,
     compose_scene,
     crop_common,
     placeholder_image,
@@ -124,3 +127,20 @@ def test_a_scene_without_surfaces_renders_as_a_placeholder():
     assert scene.layers == ()
     image = render_scene(scene, size=(24, 32))
     np.testing.assert_array_equal(image, placeholder_image((24, 32)))
+
+
+@pytest.mark.render
+@needs_gl
+def test_one_camera_per_row_fills_the_images_and_keeps_relative_sizes():
+    big = trimesh.creation.box(extents=(0.8, 0.3, 0.4))
+    small = trimesh.creation.box(extents=(0.4, 0.15, 0.2))
+    small.apply_translation([0.1, -0.05, 0.0])
+    empty = trimesh.Trimesh()
+    np.testing.assert_allclose(framing_bounds([big, small, empty]), big.bounds)
+    images = render_meshes([big, small, empty], size=(96, 96))
+    cover = [(im < 245).any(axis=2).mean() for im in images[:2]]
+    assert cover[0] > 0.25, "the largest shape of the row fills its image"
+    assert cover[0] / cover[1] == pytest.approx(4.0, rel=0.2), "half the size, a quarter of the area"
+    assert np.isin(images[2], (236, 150)).all(), "the empty one is a placeholder"
+    in_cube = render_meshes([big, small], size=(96, 96), bounds=UNIT_CUBE)
+    assert (in_cube[0] < 245).any(axis=2).mean() < 0.6 * cover[0]

@@ -1,7 +1,7 @@
 """Figures of paper Sec. 5 (results): Figs. 3 to 7 and the latent arithmetic.
 
-Renders come from :mod:`paper_repro.render` (``(H, W, 3) uint8`` on white, every camera
-framing the unit cube); the strips and collages cut them to one common box
+Renders come from :mod:`paper_repro.render` (``(H, W, 3) uint8`` on white, one camera per
+row fitted to the row's shapes); the strips and collages cut them to one common box
 (:func:`paper_repro.render.crop_common`) so shapes keep their relative sizes. Fields are
 ``(R, R, R)`` on the project grid (:mod:`paper_repro.grid`), tanh-scaled SDFs positive inside.
 """

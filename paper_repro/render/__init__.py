@@ -13,6 +13,7 @@ Matplotlib layout of the renders lives in :mod:`paper_repro.figures.layout`.
 
 from .gl import (
     GL_BACKENDS,
+    UNIT_CUBE,
     NEUTRAL_COLOR,
     VIEWS,
     Renderer,
@@ -56,6 +57,7 @@ from .scene import (
     Scene,
     compose_scene,
     crop_common,
+    framing_bounds,
     placeholder_image,
     render_meshes,
     render_scene,

@@ -6,9 +6,10 @@ first imported, so :func:`select_platform` is the one place that sets ``PYOPENGL
 and pyrender is imported only after it ran. Import pyrender through this module, never
 directly, or the platform may already be the wrong one.
 
-Every camera frames the unit cube ``[-0.5, 0.5]^3`` of :mod:`paper_repro.grid`, whatever the
-mesh, so that shapes keep their relative size across a collage. World ``+y`` is up and the
-shapes' front faces ``+z``.
+A camera frames a box: the unit cube ``[-0.5, 0.5]^3`` of :mod:`paper_repro.grid` unless
+given ``bounds`` (:mod:`paper_repro.render.scene` gives one box per figure row, so a row's
+shapes fill their images and keep their relative size). World ``+y`` is up and the shapes'
+front faces ``+z``.
 
 Example
 -------
@@ -35,6 +36,7 @@ from ..paths import GL_ENV
 
 __all__ = [
     "GL_BACKENDS",
+    "UNIT_CUBE",
     "RenderUnavailableError",
     "View",
     "VIEWS",
@@ -222,7 +224,7 @@ class Renderer:
     size : (H, W) of every image in pixels.
     backend : ``"osmesa"`` or ``"egl"``; None reads ``$PAPER_REPRO_GL`` (default osmesa).
     yfov : vertical field of view in degrees.
-    margin : fraction of the frame left around the unit cube's projection.
+    margin : fraction of the framed box (the unit cube, or ``bounds``) left around its projection.
     supersample : render ``supersample`` times larger in each direction and average each
         ``supersample x supersample`` block of colours (anti-aliased edges; OSMesa has no
         multisampling). Depth is taken at the centre sample of each block.
@@ -261,22 +263,29 @@ class Renderer:
         self.size = (int(size[0]), int(size[1]))
         self._gl.viewport_height, self._gl.viewport_width = (n * self.supersample for n in self.size)
 
-    def camera_distance(self, view: str | View = "three_quarter") -> float:
-        """Distance from the origin to the camera of ``view``: the closest at which every
-        corner of the unit cube (grown by ``margin``) projects inside the image."""
+    def camera_distance(self, view: str | View = "three_quarter", bounds=None) -> float:
+        """Distance from the framed box's centre to the camera of ``view``: the closest at which
+        every corner of the box (grown by ``margin`` about its centre) projects inside the image.
+
+        ``bounds`` (2, 3) is the box to frame, world frame; None frames the unit cube.
+        """
         view = as_view(view)
+        lo, hi = _box(bounds)
         pose = look_at(view.direction, np.zeros(3), view.up)
-        corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * 3, indexing="ij")).reshape(3, -1).T * (1 + self.margin)
+        corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * 3, indexing="ij")).reshape(3, -1).T * (hi - lo) * (1 + self.margin)
         cam = corners @ pose[:3, :3]  # corner coordinates along the camera's right, up, back axes
         ty = math.tan(math.radians(self.yfov) / 2)
         tx = ty * self.size[1] / self.size[0]
         # A corner at (x, y, b) is at depth d - b; it fits when |x| <= tx (d - b), |y| <= ty (d - b).
         return float(np.max(cam[:, 2] + np.maximum(np.abs(cam[:, 0]) / tx, np.abs(cam[:, 1]) / ty)))
 
-    def camera_pose(self, view: str | View = "three_quarter") -> np.ndarray:
-        """Camera-to-world pose (4, 4) of ``view``, looking at the origin."""
+    def camera_pose(self, view: str | View = "three_quarter", bounds=None) -> np.ndarray:
+        """Camera-to-world pose (4, 4) of ``view``, looking at the centre of ``bounds`` (2, 3)
+        from :meth:`camera_distance` (None: the unit cube, centred on the origin)."""
         view = as_view(view)
-        return look_at(view.direction * self.camera_distance(view), np.zeros(3), view.up)
+        lo, hi = _box(bounds)
+        centre = (lo + hi) / 2
+        return look_at(centre + view.direction * self.camera_distance(view, bounds), centre, view.up)
 
     def material(self, color: Sequence[float] | None = None, *, texture=None, roughness: float = _ROUGHNESS):
         """The renderer's surface: non-metallic, double-sided, of roughness ``roughness``.
@@ -303,7 +312,7 @@ class Renderer:
         return pr.MetallicRoughnessMaterial(baseColorFactor=(*rgb, 1.0), metallicFactor=0.0,
                                             roughnessFactor=float(roughness), doubleSided=True)
 
-    def draw(self, meshes, view: str | View = "three_quarter", *, depth: bool = False):
+    def draw(self, meshes, view: str | View = "three_quarter", *, depth: bool = False, bounds=None):
         """Draw ``meshes`` together in one pass, from ``view`` on white, with the light rig.
 
         Parameters
@@ -311,6 +320,7 @@ class Renderer:
         meshes : ``(mesh, material, smooth)`` triples: a trimesh with faces (world frame), a
             :meth:`material`, and whether to interpolate vertex normals; none gives a white image.
         depth : also return the depth image.
+        bounds : (2, 3) box the camera frames (:meth:`camera_pose`); None: the unit cube.
 
         Returns
         -------
@@ -327,16 +337,17 @@ class Renderer:
         for mesh, material, smooth in meshes:
             primitive = pr.Mesh.from_trimesh(mesh, material=material, smooth=bool(smooth))
             scene.add_node(numbered(next(order), mesh=primitive))
-        cam_pose = self.camera_pose(view)
-        distance = self.camera_distance(view)
+        cam_pose = self.camera_pose(view, bounds)
+        distance = self.camera_distance(view, bounds)
+        target = cam_pose[:3, 3] - cam_pose[:3, 2] * distance
         camera = pr.PerspectiveCamera(yfov=math.radians(self.yfov), znear=0.05, zfar=distance + 2.0,
                                       aspectRatio=self.size[1] / self.size[0])
         scene.add_node(numbered(next(order), camera=camera, matrix=cam_pose))
         for source, intensity in _LIGHTS:
             # A directional light shines along its -z: place it at ``source`` looking at the camera's target.
-            eye = cam_pose[:3, :3] @ np.asarray(source)
+            eye = target + cam_pose[:3, :3] @ np.asarray(source)
             light = pr.DirectionalLight(color=np.ones(3), intensity=intensity)
-            scene.add_node(numbered(next(order), light=light, matrix=look_at(eye, np.zeros(3), view.up)))
+            scene.add_node(numbered(next(order), light=light, matrix=look_at(eye, target, view.up)))
         image, zbuf = self._gl.render(scene, flags=pr.RenderFlags.SKIP_CULL_FACES)
         image, zbuf = np.asarray(image[..., :3]), np.asarray(zbuf, dtype=np.float32)
         k = self.supersample
@@ -355,6 +366,7 @@ class Renderer:
         color: Sequence[float] | None = None,
         depth: bool = False,
         smooth: bool | None = None,
+        bounds=None,
     ):
         """Render ``mesh`` (a trimesh, world frame) from ``view`` on white.
 
@@ -364,6 +376,7 @@ class Renderer:
         depth : also return the depth image.
         smooth : interpolate vertex normals; None smooths unless ``mesh.metadata`` asks for
             flat shading (voxel cubes).
+        bounds : (2, 3) box the camera frames, e.g. ``mesh.bounds``; None: the unit cube.
 
         Returns
         -------
@@ -376,7 +389,20 @@ class Renderer:
             if smooth is None:
                 smooth = not mesh.metadata.get("flat_shading", False)
             meshes.append((mesh, self.material(color), smooth))
-        return self.draw(meshes, view, depth=depth)
+        return self.draw(meshes, view, depth=depth, bounds=bounds)
+
+
+#: The unit cube ``[-0.5, 0.5]^3``: what a camera frames unless given a box.
+UNIT_CUBE = np.array([[-0.5] * 3, [0.5] * 3])
+
+
+def _box(bounds) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` of a (2, 3) box, the unit cube for None; a flat side gets a tiny extent."""
+    lo, hi = (UNIT_CUBE if bounds is None else np.asarray(bounds, dtype=np.float64).reshape(2, 3))
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi >= lo)):
+        raise ValueError(f"bounds must be a finite (2, 3) box with low <= high, got {bounds!r}")
+    pad = np.maximum(1e-3 * max(float((hi - lo).max()), 1e-3) - (hi - lo), 0.0) / 2
+    return lo - pad, hi + pad
 
 
 @functools.cache
@@ -412,8 +438,10 @@ def render_mesh(
     depth: bool = False,
     smooth: bool | None = None,
     backend: str | None = None,
+    bounds=None,
 ):
-    """:meth:`Renderer.render` with one shared renderer per backend, resized as needed.
+    """:meth:`Renderer.render` with one shared renderer per backend, resized as needed;
+    ``bounds`` (2, 3) is the box the camera frames (None: the unit cube).
 
     Returns ``(H, W, 3) uint8``, or ``(color, depth)`` with ``depth=True``.
     """
@@ -423,4 +451,4 @@ def render_mesh(
         renderer = _SHARED[name] = Renderer(size=size, backend=name)
     elif renderer.size != tuple(size):
         renderer.resize(size)
-    return renderer.render(mesh, view, color=color, depth=depth, smooth=smooth)
+    return renderer.render(mesh, view, color=color, depth=depth, smooth=smooth, bounds=bounds)

@@ -4,9 +4,10 @@ lets renders sit side by side.
 
 Everything here draws through :class:`paper_repro.render.gl.Renderer` (its camera, lights
 and materials; :func:`~paper_repro.render.gl.render_mesh` shares one GL context per
-backend), so every camera frames the unit cube and shapes keep their relative size;
-:func:`crop_common` then cuts the wide white margins that leaves, with one box for all.
-Images are ``(H, W, 3) uint8`` on white.
+backend). The shapes of one call are framed by one camera, fitted to the box of them all
+(:func:`framing_bounds`): a call per figure row makes a row's shapes fill their images while
+keeping their relative size; :func:`crop_common` then cuts what margin is left, with one box
+for all. Images are ``(H, W, 3) uint8`` on white.
 """
 
 from __future__ import annotations
@@ -17,11 +18,12 @@ from typing import Sequence
 import numpy as np
 
 from ..config import RenderConfig
-from .gl import Renderer, View, render_mesh
+from .gl import UNIT_CUBE, Renderer, View, render_mesh
 from .texture import is_textured, seamless_normals
 
 __all__ = [
     "render_size",
+    "framing_bounds",
     "stage_meshes",
     "placeholder_image",
     "render_meshes",
@@ -73,31 +75,47 @@ def placeholder_image(size: tuple[int, int]) -> np.ndarray:
     return image
 
 
+def framing_bounds(meshes) -> np.ndarray:
+    """The bounding box (2, 3) of every mesh with faces (world frame): what one camera for
+    them all fits; :data:`~paper_repro.render.gl.UNIT_CUBE` when no mesh has a face."""
+    boxes = [m.bounds for m in meshes if m is not None and len(m.faces) > 0]
+    if not boxes:
+        return UNIT_CUBE.copy()
+    return np.stack([np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)])
+
+
 def render_meshes(meshes, *, size: tuple[int, int] = (256, 256), view: str = "three_quarter",
-                  color: Sequence[float] | None = None) -> list[np.ndarray]:
+                  color: Sequence[float] | None = None, bounds=None) -> list[np.ndarray]:
     """Render each mesh with :func:`~paper_repro.render.gl.render_mesh` (one shared GL context).
 
-    Every camera frames the unit cube, so shapes keep their relative size. An empty mesh
-    (``metadata["empty"]``) or None gives :func:`placeholder_image`'s crossed grey image.
+    One camera for all: fitted to ``bounds`` (2, 3), by default :func:`framing_bounds` of the
+    meshes, so that they fill their images and keep their relative sizes (call once per
+    figure row); :data:`~paper_repro.render.gl.UNIT_CUBE` frames the whole grid instead. An
+    empty mesh (``metadata["empty"]``) or None gives :func:`placeholder_image`'s crossed grey
+    image.
 
     Returns
     -------
     list of (H, W, 3) uint8 images.
     """
+    meshes = list(meshes)
+    bounds = framing_bounds(meshes) if bounds is None else bounds
     images = []
     for mesh in meshes:
         if mesh is None or len(mesh.faces) == 0:
             images.append(placeholder_image(size))
         else:
-            images.append(render_mesh(mesh, view, size, color=color))
+            images.append(render_mesh(mesh, view, size, color=color, bounds=bounds))
     return images
 
 
 def render_stages(stages, stage: str = "final", *, indices: Sequence[int] | None = None,
                   size: tuple[int, int] = (256, 256), view: str = "three_quarter",
-                  color: Sequence[float] | None = None, **mesh_kwargs) -> list[np.ndarray]:
-    """:func:`stage_meshes` then :func:`render_meshes`: one (H, W, 3) uint8 image per sample."""
-    return render_meshes(stage_meshes(stages, stage, indices, **mesh_kwargs), size=size, view=view, color=color)
+                  color: Sequence[float] | None = None, bounds=None, **mesh_kwargs) -> list[np.ndarray]:
+    """:func:`stage_meshes` then :func:`render_meshes` (one camera for the batch): one
+    (H, W, 3) uint8 image per sample."""
+    return render_meshes(stage_meshes(stages, stage, indices, **mesh_kwargs), size=size, view=view, color=color,
+                         bounds=bounds)
 
 
 # --------------------------------------------------------------------------- scenes
@@ -149,8 +167,8 @@ def compose_scene(rows: Sequence[Sequence], *, colors: Sequence[Sequence[float]]
     -------
     Scene
         The rows (see :class:`Scene`) and the floor, uniformly scaled so the whole
-        scene's longest side is 0.96 and centred in the unit cube, which the cameras of
-        :mod:`paper_repro.render.gl` frame. No layers at all when no mesh has a surface.
+        scene's longest side is 0.96 and centred in the unit cube. No layers at all when no
+        mesh has a surface.
     """
     import trimesh
 
@@ -202,7 +220,7 @@ def _row_layers(meshes: list, color: tuple) -> list:
 
 def render_scene(scene: Scene, *, size: tuple[int, int] = (1024, 1024), view=None, crop: bool = True,
                  texture: bool = True) -> np.ndarray:
-    """Render a :class:`Scene` from one camera on white.
+    """Render a :class:`Scene` from one camera on white, fitted to the scene's box.
 
     With ``texture`` (the default) and at least one textured layer
     (:func:`~paper_repro.render.texture.texture_mesh`), all layers are drawn in one pass, each
@@ -221,14 +239,15 @@ def render_scene(scene: Scene, *, size: tuple[int, int] = (1024, 1024), view=Non
     if not scene.layers:
         return placeholder_image(size)
     view = SCENE_VIEW if view is None else view
+    bounds = framing_bounds([mesh for mesh, _ in scene.layers])
     if texture and any(is_textured(mesh) for mesh, _ in scene.layers):
         with Renderer(size=size) as renderer:
-            image = renderer.draw(_layer_meshes(renderer, scene.layers), view)
+            image = renderer.draw(_layer_meshes(renderer, scene.layers), view, bounds=bounds)
     else:
         image = np.full((*size, 3), 255, np.uint8)
         nearest = np.full(size, np.inf, np.float32)
         for mesh, color in scene.layers:
-            rgb, depth = render_mesh(mesh, view, size, color=color, depth=True)
+            rgb, depth = render_mesh(mesh, view, size, color=color, depth=True, bounds=bounds)
             take = (depth > 0) & (depth < nearest)
             image[take] = rgb[take]
             nearest[take] = depth[take]
@@ -279,8 +298,8 @@ def _is_placeholder(image: np.ndarray) -> bool:
 def crop_common(images: Sequence[np.ndarray], pad: float = 0.06) -> list[np.ndarray]:
     """Cut same-size renders to the union of their objects' bounding boxes.
 
-    Every camera frames the whole unit cube, which leaves wide white margins around most
-    shapes; one common box keeps the shapes' relative sizes and positions. Placeholders
+    A camera fitted to a row's box (:func:`render_meshes`) still leaves a margin around the
+    smaller shapes of the row; one common box keeps the shapes' relative sizes and positions. Placeholders
     (:func:`placeholder_image`) do not widen the box; they are drawn anew at its size.
 
     Parameters
