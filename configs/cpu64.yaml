@@ -39,3 +39,6 @@ train:
   log_every: 10
   # The weight average is kept and measured beside the raw generator (quality_ema.csv).
   ema_decay: 0.999
+render:
+  # as the cpu profile: 512 px a shape.
+  size: 512
