@@ -11,11 +11,15 @@ from typing import Any
 
 import numpy as np
 
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .budget import Budget
 from .mesh_io import validate_mesh
 from .soup import _Local, _patches, _Soup
 from .triangles import (_incentre, _inradius, _overlapping, _plane_section, _split_by_segments,
                         _unit_normals)
-from .winding import _FAST_MIN_DISTANCE, _winding_exact, _winding_fast
+from .winding import _FAST_MIN_DISTANCE, FAST_WINDING_TOLERANCE, _winding_exact, _winding_fast
 
 __all__ = ["clip_to_boundary"]
 
@@ -120,28 +124,88 @@ def _side_windings(soup: _Soup, local: _Local, pts: np.ndarray, normal: np.ndarr
     return w[:k], w[k:]
 
 
-def _boundary_at(soup: _Soup, local: _Local, tri: np.ndarray, normal: np.ndarray, weights=None) -> np.ndarray:
-    """Is each piece (K, 3, 3) boundary at its centroid: (K,) bool; or, with sample barycentric
-    ``weights`` (S, 3), at each sample: (K, S) bool. ``normal`` (K, 3) unit."""
-    w = np.full((1, 3), 1 / 3) if weights is None else weights
-    pts = np.einsum("sj,kjd->ksd", w, tri).reshape(-1, 3)
-    front, back = _side_windings(soup, local, pts, np.repeat(normal, len(w), axis=0), np.repeat(_inradius(tri), len(w)))
-    b = ((front > 0.5) != (back > 0.5)).reshape(len(tri), len(w))
-    return b[:, 0] if weights is None else b
+def _closed_by_cones(soup: _Soup) -> tuple[_Soup, _Soup]:
+    """A closed soup ``T = S + C`` whose first F faces are the open soup ``S``'s, and the cones ``C``.
+
+    The boundary of ``S`` as a chain (each undirected edge with the excess of its uses in one
+    direction over the other) is a closed curve; ``C`` joins each connected part of it to the
+    mean of its vertices by triangles oriented against it, so ``T`` has no boundary and ``w_T``
+    is an integer off ``T``. The winding number is additive over faces, so ``w_S = w_T - w_C``
+    everywhere: ``T``'s exact piecewise-constant machinery (:func:`_closed_sides`) and a sum
+    over the few faces of ``C`` (``|C|`` = the number of boundary edges) give ``w_S``.
+    """
+    _, forward, start, _ = soup.edges
+    balance = np.add.reduceat(np.where(forward, 1, -1), start).astype(np.int64)
+    open_edges = np.flatnonzero(balance)
+    f = soup.f
+    directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])  # as _edge_table orders them
+    lo, hi = directed.min(axis=1), directed.max(axis=1)
+    order = np.argsort(lo * (int(f.max()) + 1) + hi, kind="stable")
+    first = order[start[open_edges]]
+    lo_hi = np.column_stack([lo[first], hi[first]])
+    times = np.abs(balance[open_edges])
+    # balance > 0: more uses low -> high than back; cancel with (high, low, apex).
+    a = np.where(balance[open_edges] > 0, lo_hi[:, 1], lo_hi[:, 0]).repeat(times)
+    b = np.where(balance[open_edges] > 0, lo_hi[:, 0], lo_hi[:, 1]).repeat(times)
+    n = len(soup.v)
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
+    part = connected_components(graph, directed=False)[1]
+    used = np.unique(np.r_[a, b])
+    parts, which = np.unique(part[used], return_inverse=True)
+    apex = np.zeros((len(parts), 3))
+    np.add.at(apex, which, soup.v[used])
+    apex /= np.bincount(which, minlength=len(parts))[:, None]
+    apex_of = np.full(n, -1, dtype=np.int64)
+    apex_of[used] = n + which
+    cone_f = np.column_stack([a, b, apex_of[a]])
+    v = np.concatenate([soup.v, apex])
+    closed = _Soup(v, np.concatenate([soup.f, cone_f]))
+    closed.closed = True  # a chain without boundary by construction, whatever rounding merged
+    return closed, _Soup(v, cone_f)
 
 
 #: Centroid and three points near the corners: where an open soup's pieces are tested.
 _OPEN_SAMPLES = np.array([[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.1, 0.1, 0.8]])
 
 
-def _refine_open(soup: _Soup, local: _Local, tri: np.ndarray, normal: np.ndarray, tol: float):
-    """Open soup: split pieces 4-way where their samples disagree, down to circumradius ``tol``.
+def _cone_sides(closed: _Soup, cones: _Soup, pts: np.ndarray, normal: np.ndarray, inradius: np.ndarray):
+    """``w_C`` just in front of and behind surface points ``pts`` (K, 3) of faces of unit
+    ``normal`` (K, 3), at the offset ``min(1e-10 of the mesh size, inradius / 1000)`` of
+    :func:`_side_windings`. Off the cones ``w_C`` is smooth, so both sides take the fast winding
+    number at the point itself; exactly where it could flip a decision (within
+    :data:`FAST_WINDING_TOLERANCE` of a half-integer), and side by side near a cone face.
+    Returns ``front, back`` (K,) float64."""
+    tiny = np.minimum(1e-3 * inradius, 1e-10 * closed.size)[:, None] * normal
+    if len(cones.f) * len(pts) <= 2_000_000:
+        return _winding_exact(cones, pts + tiny), _winding_exact(cones, pts - tiny)
+    w = cones.fast_winding_tree().winding_number(np.ascontiguousarray(pts))
+    near = np.sqrt(cones.squared_distance(pts)[0]) < 2 * _FAST_MIN_DISTANCE * closed.size
+    doubt = (np.abs(w - np.floor(w) - 0.5) < FAST_WINDING_TOLERANCE) & ~near
+    front, back = w.copy(), w.copy()
+    if doubt.any():
+        front[doubt] = back[doubt] = _winding_exact(cones, pts[doubt])
+    if near.any():
+        front[near] = _winding_exact(cones, pts[near] + tiny[near])
+        back[near] = _winding_exact(cones, pts[near] - tiny[near])
+    return front, back
 
-    Returns the leaves (M, 3, 3) and whether each is boundary at its centroid (M,).
+
+def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol: float, budget: Budget):
+    """Open soup: which parts of the pieces (K, 3, 3) are boundary, the pieces split 4-way where
+    their samples disagree, down to circumradius ``tol``.
+
+    ``t_front, t_back`` (K,): the closed soup's winding numbers on the pieces' sides (constant
+    on each piece); ``w_S = w_T - w_C`` at each sample, so only the cones' winding number is
+    evaluated. Returns the leaves (M, 3, 3) and whether each is boundary at its centroid (M,).
     """
     leaves, flags = [], []
+    samples = _OPEN_SAMPLES
     while len(tri):
-        b = _boundary_at(soup, local, tri, normal, _OPEN_SAMPLES)
+        budget.check()
+        pts = np.einsum("sj,kjd->ksd", samples, tri).reshape(-1, 3)
+        rep = lambda x: np.repeat(x, len(samples), axis=0)  # noqa: E731
+        c_front, c_back = _cone_sides(closed, cones, pts, rep(normal), rep(_inradius(tri)))
+        b = (((rep(t_front) - c_front) > 0.5) != ((rep(t_back) - c_back) > 0.5)).reshape(len(tri), len(samples))
         cen = tri.mean(axis=1)
         big = np.linalg.norm(tri - cen[:, None], axis=2).max(axis=1) > tol
         split = b.any(axis=1) & ~b.all(axis=1) & big
@@ -151,7 +215,8 @@ def _refine_open(soup: _Soup, local: _Local, tri: np.ndarray, normal: np.ndarray
         xy, yz, zx = (x + y) / 2, (y + z) / 2, (z + x) / 2
         kids = [(x, xy, zx), (xy, y, yz), (zx, yz, z), (xy, yz, zx)]  # same orientation as parent
         tri = np.stack([np.stack(t, axis=1) for t in kids], axis=1).reshape(-1, 3, 3)
-        normal = np.repeat(normal[split], 4, axis=0)
+        normal, t_front, t_back = (np.repeat(x[split], 4, axis=0) for x in (normal, t_front, t_back))
+        budget.count("pieces", budget.counts.get("pieces", 0) + len(tri))
     return np.concatenate(leaves), np.concatenate(flags)
 
 
@@ -214,12 +279,18 @@ def _propagated_jumps(soup, pieces, owner, ref_of, seg_owner, seg_other, seg, fr
     return jump_front, jump_back, grazed > 0
 
 
-def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None) -> np.ndarray:
-    """:func:`clip_to_boundary` of the faces ``mask`` (F,) bool (all if None); (K, 3, 3) pieces."""
+def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget):
+    """Step 1 and 2 of :func:`clip_to_boundary` for the faces ``mask`` (F,) bool (all if None).
+
+    Returns ``pieces`` (K, 3, 3), their faces ``owner`` (K,), ``uncut`` (F,) bool (chosen faces
+    nothing crosses, among the pieces whole), the :class:`_Local` of the faces near them and
+    the segments ``(seg_owner, seg_other, seg, front, back)`` of the chosen faces.
+    """
     v, f = soup.v, soup.f
     eps = 1e-9 * soup.size
     tri_all, normals, lo, hi = soup.tri, soup.normals, soup.lo, soup.hi
     reach = 2e-4 * soup.size  # the side tests look this far off the surface
+    budget.stage("pairs")
     if mask is None:
         chosen = np.ones(len(f), dtype=bool)
         local = soup.everything()
@@ -237,7 +308,6 @@ def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None) -> np.ndarray
     order = np.argsort(seg_owner[keep], kind="stable")
     seg_owner, seg_other, seg = seg_owner[keep][order], seg_other[keep][order], seg[keep][order]
     front, back = front[keep][order], back[keep][order]
-
     # Faces crossed by others: split exactly along every crossing segment, one round per rank.
     first = np.flatnonzero(np.r_[True, seg_owner[1:] != seg_owner[:-1]]) if len(seg_owner) else np.zeros(0, int)
     rank = np.arange(len(seg_owner)) - np.repeat(first, np.diff(np.r_[first, len(seg_owner)]))
@@ -248,7 +318,9 @@ def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None) -> np.ndarray
     seg_lo, seg_hi = seg.min(axis=1) - 2 * eps, seg.max(axis=1) + 2 * eps
     pos = np.searchsorted(cut_faces, owner)  # each piece's face, as an index into cut_faces
     box = np.concatenate([pieces.min(axis=1), pieces.max(axis=1)], axis=1)  # (K, 6) piece boxes
+    budget.stage("split")
     for j in range(int(rank.max()) + 1 if len(rank) else 0):
+        budget.check()
         live = n_seg[pos] > j
         finished[0].append(pieces[~live])
         finished[1].append(owner[~live])
@@ -271,14 +343,34 @@ def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None) -> np.ndarray
     uncut_idx = np.flatnonzero(uncut)  # whole uncrossed faces join the pieces
     pieces = np.concatenate([pieces, tri_all[uncut_idx]])
     owner = np.concatenate([owner, uncut_idx])
-    if not soup.closed:
-        leaves, flag = _refine_open(soup, local, pieces, normals[owner], tol)
-        return leaves[flag]
-    return pieces[_closed_boundary(soup, local, pieces, owner, uncut, seg_owner, seg_other, seg, front, back)]
+    budget.count("pieces", len(pieces))
+    return pieces, owner, uncut, local, (seg_owner, seg_other, seg, front, back)
 
 
-def _closed_boundary(soup, local, pieces, owner, uncut, seg_owner, seg_other, seg, front, back) -> np.ndarray:
-    """(K,) bool: which pieces (K, 3, 3) of the faces ``owner`` (K,) of a closed soup are boundary.
+def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, budget: Budget | None = None) -> np.ndarray:
+    """:func:`clip_to_boundary` of the faces ``mask`` (F,) bool (all if None); (K, 3, 3) pieces."""
+    budget = Budget() if budget is None else budget
+    if soup.closed:
+        pieces, owner, uncut, local, segs = _split_faces(soup, mask, budget)
+        budget.stage("classify")
+        w_front, w_back = _closed_sides(soup, local, pieces, owner, uncut, *segs)
+        return pieces[(w_front > 0.5) != (w_back > 0.5)]
+    # An open soup S: w_S = w_T - w_C, T = S + C closed by cones C over its boundary edges.
+    closed, cones = _closed_by_cones(soup)
+    chosen = np.ones(len(soup.f), dtype=bool) if mask is None else mask
+    pieces, owner, uncut, local, segs = _split_faces(closed, np.r_[chosen, np.zeros(len(cones.f), dtype=bool)],
+                                                     budget)
+    budget.stage("classify")
+    t_front, t_back = _closed_sides(closed, local, pieces, owner, uncut, *segs)
+    budget.stage("refine")
+    leaves, flag = _refine_open(closed, cones, pieces, t_front, t_back, closed.normals[owner], tol, budget)
+    return leaves[flag]
+
+
+def _closed_sides(soup, local, pieces, owner, uncut, seg_owner, seg_other, seg, front, back):
+    """Winding numbers ``w_front, w_back`` (K,) (integers) just in front of and behind the pieces
+    (K, 3, 3) of the faces ``owner`` (K,) of a closed soup; a piece is boundary where they
+    straddle 1/2.
 
     Pieces of a crossed face: one evaluation at the face's fattest piece, the others by
     propagation (:func:`_propagated_jumps`). Faces nothing crosses (``uncut`` (F,) bool) are
@@ -329,7 +421,7 @@ def _closed_boundary(soup, local, pieces, owner, uncut, seg_owner, seg_other, se
         table_f[face_label[owner[patch_head]]] = wf[n2:]
         table_b[face_label[owner[patch_head]]] = wb[n2:]
         w_front[simple], w_back[simple] = table_f[patch], table_b[patch]
-    return (w_front > 0.5) != (w_back > 0.5)
+    return w_front, w_back
 
 
 def clip_to_boundary(vertices: Any, faces: Any, tolerance: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:

@@ -50,6 +50,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from ..grid import EXTENT, grid_points, voxel_size
+from .budget import Budget
 from .certificate import _uncertified
 from .clip import _clip
 from .mesh_io import MeshError, validate_mesh
@@ -64,7 +65,12 @@ __all__ = ["SDF_ALGORITHM_VERSION", "mesh_to_sdf"]
 #: 2: hidden faces near few uncertified points are no longer clipped in boxes around clusters
 #: of points, which could keep a hidden sliver (values too near the surface, e.g. 4 cells of
 #: procedural table 2 at 32^3 by up to 0.016), but as faces whole, as for many points.
-SDF_ALGORITHM_VERSION = 2
+#: 3: open soups are classified through their closure by cones over the boundary edges
+#: (``w_S = w_T - w_C``, :func:`~paper_repro.geometry.clip._closed_by_cones`) instead of a
+#: fast winding number per piece sample: closed soups (every procedural shape) are computed
+#: by the same code, bit for bit; on open meshes values moved only at cells next to a w = 1/2
+#: transition, within the clipping tolerance (one cell of 32^3 by 3.5e-6 on pybullet's panda hand).
+SDF_ALGORITHM_VERSION = 3
 
 #: Edge, in cells, of the coarsest blocks of a banded field (:func:`_band_blocks`).
 _BAND_BLOCK = 8
@@ -105,7 +111,7 @@ def _upper_bounds(q: np.ndarray, d: np.ndarray, todo: np.ndarray, resolution: in
 
 
 def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None, known=None,
-                    cap: float | None = None) -> np.ndarray:
+                    cap: float | None = None, budget: Budget | None = None) -> np.ndarray:
     """``d`` with ``d[todo]`` replaced by the distance to the soup clipped to its boundary.
 
     A ``todo`` point's nearest boundary point lies within its bound (:func:`_upper_bounds`,
@@ -120,11 +126,13 @@ def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None,
         bound = np.minimum(bound, cap)
     d = d.copy()
     mask = _near_points(soup.tri, pts, bound) if np.isfinite(bound).all() else None
-    pieces = _clip(soup, tol, mask)
+    pieces = _clip(soup, tol, mask, budget)
     if len(pieces) == 0 and mask is None:
         raise MeshError("the soup bounds no solid: its winding number never exceeds 1/2 (inside out?)")
     if mask is None and pieces.shape == soup.tri.shape and np.array_equal(pieces, soup.tri):
         return d  # every face kept whole (an open mesh without hidden parts): nothing moves
+    if budget is not None:
+        budget.stage("distance to pieces")
     d[todo] = np.minimum(_distance_to(pts, pieces), bound)
     return d
 
@@ -194,6 +202,7 @@ def mesh_to_sdf(
     clip_tolerance: float | None = None,
     band: float | None = None,
     strict: bool = False,
+    budget: Budget | None = None,
 ) -> np.ndarray:
     """Signed distance field of a triangle mesh or soup (paper Eq. 1), positive inside.
 
@@ -230,6 +239,9 @@ def mesh_to_sdf(
         What to do when no face meets the sampled box (the grid's cube, or the box of
         ``points``): False warns (:class:`UserWarning` naming both extents), True raises
         :class:`MeshError`.
+    budget : :class:`~paper_repro.geometry.budget.Budget`, optional
+        A time limit (:class:`~paper_repro.geometry.budget.SdfTooSlow`, naming the stage, when
+        past it) and a record of the seconds per stage and the pieces clipped.
 
     Returns
     -------
@@ -247,6 +259,7 @@ def mesh_to_sdf(
     if band is not None and not (on_grid and np.isfinite(band) and band > 0):
         raise ValueError(f"band must be a positive number of world units, on the grid only; got {band!r}"
                          + ("" if on_grid else " with points"))
+    budget = Budget() if budget is None else budget
     soup = _Soup(*validate_mesh(vertices, faces))
     q = grid_points(resolution) if on_grid else np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     if on_grid:
@@ -259,6 +272,7 @@ def mesh_to_sdf(
     near, d = (None, None) if band is None else _band_blocks(soup, resolution, float(band))
     qn = q if near is None else q[near]
 
+    budget.stage("distance")
     if certify:  # the pseudonormal side comes with the distance query at no extra cost
         s, nearest, closest, _ = igl.signed_distance(qn, soup.v, soup.f, igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
         dn = np.abs(s)
@@ -270,11 +284,13 @@ def mesh_to_sdf(
     else:
         d[near] = dn
 
+    budget.stage("winding")
     w = _grid_winding(d, resolution, q, soup) if sign == "auto" and on_grid and soup.closed else None
     if w is None:
         w = _winding(soup, q, "exact" if sign == "exact" else "fast", d)
 
     if clip_hidden:
+        budget.stage("certificate")
         wn = w if near is None else w[near]
         todo_n = _uncertified(wn, s < 0, nearest, closest, soup) if certify else np.ones(len(qn), dtype=bool)
         if near is None:
@@ -286,8 +302,9 @@ def mesh_to_sdf(
             # At d >= band the boundary distance (>= d) is clamped to the band whatever it is.
             todo &= d < band
         if todo.any():
-            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known, band)
+            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known, band, budget)
     if band is not None:
         d = np.minimum(d, band)
     out = np.where(w > 0.5, d, -d).astype(np.float32)
+    budget.finish()
     return out.reshape((resolution,) * 3) if on_grid else out
