@@ -51,6 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                            "clamped beyond: several times faster; must be >= the truncation you train with "
                            "(default: the profile's data.sdf_band, exact everywhere for smoke and cpu)")
     band.add_argument("--exact", action="store_true", help="exact everywhere, whatever the profile's sdf_band")
+    parser.add_argument("--max-seconds", type=float, default=None,
+                        help="SDF seconds per shape; a shape past it is reported as too slow and left for a rerun")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace a class folder that holds a dataset of other parameters")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -90,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         seed=data.seed if args.seed is None else args.seed,
         padding=data.padding if args.padding is None else args.padding,
         root=root, split=data.split, band=band, overwrite=args.overwrite,
-        progress=not args.no_progress,
+        progress=not args.no_progress, max_seconds=args.max_seconds,
     )
     for c in report.classes.values():
         state = "merged" if c.merged else f"{c.pending} shapes pending (other shards or a rerun)"

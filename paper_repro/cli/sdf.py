@@ -8,7 +8,11 @@ sign mode, faces, seconds. By default each mesh is normalized into the unit cube
 (:func:`paper_repro.geometry.normalize_mesh`); ``--no-normalize`` keeps the mesh's units, on
 the same cells mapped back into its frame (a cube of side ``longest side / (1 - 2 padding)``
 centred at its bounding-box centre; the extent is in the JSON and in the message). A broken
-mesh is reported by name and skipped; the exit status is 1 if any failed. The work is
+mesh is reported by name and skipped; the exit status is 1 if any failed. ``--max-seconds``
+stops a mesh past that many seconds of SDF and reports it as too slow, naming the stage (not
+as bad input: nothing is written for it; exit status 3 if any was too slow and none failed);
+``--sdf-mode faces`` gives the plain distance to every face with the winding-number sign, in
+bounded time, and the JSON names the mode. The work is
 :func:`paper_repro.geometry.write_sdf_files`; this module only parses.
 """
 
@@ -33,13 +37,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="exact within this distance (unit-cube units), clamped beyond; default: exact everywhere")
     parser.add_argument("--sign", choices=("auto", "fast", "exact"), default="auto",
                         help="winding-number evaluation (default auto)")
+    parser.add_argument("--sdf-mode", choices=("boundary", "faces"), default="boundary",
+                        help="boundary: Eq. 1, distance to the solid's boundary (default); faces: distance to every "
+                             "face with the winding-number sign (approximate on soups, bounded time)")
+    parser.add_argument("--max-seconds", type=float, default=None,
+                        help="stop a mesh past this many seconds and report it as too slow (default: no limit)")
     parser.add_argument("--workers", "-j", type=int, default=1, help="meshes computed in parallel (default 1)")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no per-mesh lines")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import ReproError
-    from ..geometry import write_sdf_files
+    from ..geometry import SdfTooSlowRecord, write_sdf_files
 
     if args.resolution < 1:
         raise ReproError(f"--resolution must be positive, got {args.resolution}")
@@ -49,22 +58,28 @@ def run(args: argparse.Namespace) -> int:
         raise ReproError(f"--band must be positive, got {args.band}")
     if not 0 <= args.padding < 0.5:
         raise ReproError(f"--padding must be in [0, 0.5), got {args.padding}")
+    if args.max_seconds is not None and not args.max_seconds > 0:
+        raise ReproError(f"--max-seconds must be positive, got {args.max_seconds}")
     results = write_sdf_files(args.meshes, args.out, args.resolution, workers=args.workers,
                               progress=not args.quiet, normalize=args.normalize, padding=args.padding,
-                              band=args.band, sign=args.sign)
+                              band=args.band, sign=args.sign, mode=args.sdf_mode, max_seconds=args.max_seconds)
     failed = [p for p, r in results.items() if isinstance(r, str)]
+    slow = [p for p, r in results.items() if isinstance(r, SdfTooSlowRecord)]
     if not args.quiet:
         for path, info in results.items():
-            if isinstance(info, str):
+            if isinstance(info, (str, SdfTooSlowRecord)):
                 continue
             lo, hi = info.extent
             units = "unit cube" if info.normalized else "mesh units"
             print(f"{path}: {info.faces} faces -> {Path(args.out) / Path(path).stem}.npy "
                   f"({info.resolution}^3, {units}, extent {_fmt(lo)} .. {_fmt(hi)}, {info.seconds:.2f} s)")
+    if slow:
+        print(f"paper-repro sdf: {len(slow)} of {len(results)} meshes too slow (past --max-seconds "
+              f"{args.max_seconds:g}; not written): {', '.join(slow)}", file=sys.stderr)
     if failed:
         print(f"paper-repro sdf: {len(failed)} of {len(results)} meshes failed: {', '.join(failed)}", file=sys.stderr)
         return 1
-    return 0
+    return 3 if slow else 0
 
 
 def _fmt(x) -> str:

@@ -188,8 +188,8 @@ def _build_one(task: ShapeTask) -> dict:
         vertices, faces, info = _load_input(task)
         record.update(info, n_vertices=int(len(vertices)), n_faces=int(len(faces)))
         normalized, norm = geometry.normalize_mesh(vertices, padding=task.padding)
-        sdf = np.asarray(geometry.mesh_to_sdf(normalized, faces, task.resolution, band=task.band),
-                         dtype=np.float32)
+        sdf = np.asarray(geometry.mesh_to_sdf(normalized, faces, task.resolution, band=task.band,
+                                              budget=geometry.Budget(task.max_seconds)), dtype=np.float32)
         r = task.resolution
         if sdf.shape != (r, r, r):
             raise geometry.MeshError(f"{task.label()}: SDF has shape {sdf.shape}, expected {(r, r, r)}")
@@ -201,6 +201,8 @@ def _build_one(task: ShapeTask) -> dict:
         record.update(status="ok", reason=None, sdf_sha256=hashlib.sha256(sdf.tobytes()).hexdigest())
     except MemoryError as exc:  # not the input's fault: leave unrecorded, a rerun retries
         return {**record, "status": "failed", "reason": f"out of memory: {exc}"}
+    except geometry.SdfTooSlow as exc:  # slow is not bad: unrecorded, a rerun with more time builds it
+        return {**record, "status": "failed", "reason": f"{task.rel_path or task.label()}: {exc}"}
     except Exception as exc:  # noqa: BLE001 - bad input must never stop the batch
         reason = str(exc) if isinstance(exc, geometry.MeshError) else f"{type(exc).__name__}: {exc}"
         if task.path is not None:  # recorded relative to the root, so the hash is location-free
@@ -373,6 +375,7 @@ def build_dataset(
     band: float | None = None,
     overwrite: bool = False,
     progress: bool = True,
+    max_seconds: float | None = None,
 ) -> BuildReport:
     """Build (or resume, or complete) the SDF dataset of ``categories`` under ``out_dir``.
 
@@ -398,6 +401,9 @@ def build_dataset(
     overwrite : replace a class folder that holds a dataset of other parameters (otherwise
         that is an error).
     progress : show a tqdm bar (skipped shapes are always reported on stderr).
+    max_seconds : SDF seconds per shape; a shape past it stops, is reported as too slow (with
+        the stage) and counted as failed, not skipped: nothing is recorded, so a rerun with a
+        larger budget builds it. Not part of the key.
 
     Returns
     -------
@@ -421,7 +427,10 @@ def build_dataset(
     if source != "procedural" and root is None:
         raise DatasetError(f"--source {source} needs " + ("--shapenet-root (or $PAPER_REPRO_SHAPENET)"
                                                           if source == "shapenet" else "--meshes DIR"))
-    plans = [plan_class(source, c, resolution, count, out_dir, seed, padding, split, root, band) for c in categories]
+    if max_seconds is not None and not max_seconds > 0:
+        raise DatasetError(f"--max-seconds must be positive, got {max_seconds}")
+    plans = [plan_class(source, c, resolution, count, out_dir, seed, padding, split, root, band, max_seconds)
+             for c in categories]
     with contextlib.ExitStack() as locks:
         for plan in plans:
             # One writer per shard of a class folder: shards build disjoint shapes, so they may

@@ -92,6 +92,7 @@ class ShapeTask:
     rel_path: str | None = None  # file sources: path relative to the root, as recorded
     file_type: str | None = None  # file sources: format told from the content
     band: float | None = None  # mesh_to_sdf's band (None: exact everywhere)
+    max_seconds: float | None = None  # time budget of the SDF (not part of the key: values are the same)
 
     @property
     def npy(self) -> Path:
@@ -148,7 +149,8 @@ def _file_items(source: str, category: str, root: Path, count: int | None) -> li
     return [(i, sid, str(p), Path(p).relative_to(root).as_posix(), fmt) for i, (sid, p, fmt) in enumerate(found)]
 
 
-def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root, band=None) -> ClassPlan:
+def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root, band=None,
+               max_seconds=None) -> ClassPlan:
     class_dir = Path(out_dir) / category
     key = {"source": source, "category": category, "resolution": int(resolution), "padding": float(padding),
            "sdf_version": geometry.SDF_ALGORITHM_VERSION}
@@ -174,7 +176,8 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
         ShapeTask(category=category, index=i, shape_id=sid, source=source, seed=int(seed), resolution=int(resolution),
               padding=float(padding), split=assign_split(category, sid, seed, split),
               key=dict(key, id=sid, path=rel, **({"content_sha256": h} if p is not None else {})),
-              class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt, band=banded.get("sdf_band"))
+              class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt, band=banded.get("sdf_band"),
+              max_seconds=max_seconds)
         for (i, sid, p, rel, fmt), h in zip(items, hashes)
     ]
     build = {

@@ -31,15 +31,16 @@ where it stands, so call :func:`normalize_mesh` first to fill the unit cube.
 
 from __future__ import annotations
 
+from .budget import Budget, SdfTooSlow
 from .clip import clip_to_boundary
 from .diagnostics import SignComparison, gradient_norm, ray_parity_inside, sign_comparison
 from .mesh_io import MESH_SUFFIXES, MeshError, Normalization, load_mesh, mesh_format, normalize_mesh, validate_mesh
 from .scaling import scale_sdf, unscale_sdf
-from .sdf import SDF_ALGORITHM_VERSION, mesh_to_sdf
-from .sdf_files import SdfFileInfo, sdf_file, write_sdf_file, write_sdf_files
+from .sdf import SDF_ALGORITHM_VERSION, SDF_MODES, mesh_to_sdf
+from .sdf_files import SdfFileInfo, SdfTooSlowRecord, sdf_file, write_sdf_file, write_sdf_files
 from .winding import FAST_WINDING_TOLERANCE, winding_number
 
-from . import clip, diagnostics, mesh_io, scaling, sdf, sdf_files, winding
+from . import budget, clip, diagnostics, mesh_io, scaling, sdf, sdf_files, winding
 
 #: What the modules export, together.
-__all__ = [*clip.__all__, *diagnostics.__all__, *mesh_io.__all__, *scaling.__all__, *sdf.__all__, *sdf_files.__all__, *winding.__all__]
+__all__ = [*budget.__all__, *clip.__all__, *diagnostics.__all__, *mesh_io.__all__, *scaling.__all__, *sdf.__all__, *sdf_files.__all__, *winding.__all__]

@@ -58,7 +58,13 @@ from .soup import _Soup
 from .triangles import _distance_to, _near_points, _overlapping
 from .winding import _grid_winding, _winding
 
-__all__ = ["SDF_ALGORITHM_VERSION", "mesh_to_sdf"]
+__all__ = ["SDF_ALGORITHM_VERSION", "SDF_MODES", "mesh_to_sdf"]
+
+#: The named modes of the field's magnitude -> ``clip_hidden`` of :func:`mesh_to_sdf`.
+#: ``"boundary"``: Eq. 1, the distance to the boundary of the solid ``{w > 1/2}`` (hidden faces
+#: clipped; exact). ``"faces"``: the plain distance to every face with the winding-number sign
+#: (no clipping: bounded time, what igl measures; too small inside overlaps).
+SDF_MODES = {"boundary": True, "faces": False}
 
 #: Version of the values :func:`mesh_to_sdf` computes: raise it when a change moves any value
 #: (a refactor that keeps them keeps it), so datasets can be keyed on it, not on source text.

@@ -25,9 +25,28 @@ from ..grid import EXTENT
 from ..io import atomic_save_npy, atomic_write_json
 from ..parallel import worker_pool
 from .mesh_io import MeshError, Normalization, load_mesh, normalize_mesh
-from .sdf import SDF_ALGORITHM_VERSION, mesh_to_sdf
+from .budget import Budget, SdfTooSlow
+from .sdf import SDF_ALGORITHM_VERSION, SDF_MODES, mesh_to_sdf
 
-__all__ = ["SdfFileInfo", "sdf_file", "write_sdf_file", "write_sdf_files"]
+__all__ = ["SdfFileInfo", "SdfTooSlowRecord", "sdf_file", "write_sdf_file", "write_sdf_files"]
+
+#: A single mesh's SDF run prints its stages once it has taken this long.
+_STAGE_LINES_AFTER = 3.0
+
+
+@dataclass(frozen=True)
+class SdfTooSlowRecord:
+    """A mesh stopped past its time budget (not bad input: rebuild it with a larger budget or
+    ``mode="faces"``): the file, the stage that was running, seconds and the budget."""
+
+    source: str
+    stage: str
+    seconds: float
+    max_seconds: float
+
+    def __str__(self) -> str:
+        return (f"{self.source}: too slow: past {self.max_seconds:g} s (stopped after {self.seconds:.1f} s in stage "
+                f"'{self.stage}'); rebuild with a larger --max-seconds or --sdf-mode faces")
 
 
 @dataclass(frozen=True)
@@ -46,6 +65,7 @@ class SdfFileInfo:
     padding : float, margin of :func:`normalize_mesh`.
     band : float or None, unit-cube units (see :func:`mesh_to_sdf`), None: exact everywhere.
     sign : str, the ``sign`` mode of :func:`mesh_to_sdf`.
+    mode : str, ``"boundary"`` (Eq. 1) or ``"faces"`` (distance to every face), see :data:`SDF_MODES`.
     vertices, faces : int, of the mesh as loaded (zero-area faces dropped).
     seconds : float, wall time of load + normalize + SDF.
     """
@@ -61,6 +81,7 @@ class SdfFileInfo:
     vertices: int
     faces: int
     seconds: float
+    mode: str = "boundary"
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON record, with the transform spelled out as ``x_unit = scale * x + translation``."""
@@ -79,6 +100,7 @@ class SdfFileInfo:
                               "applied": self.normalized, "padding": self.padding},
             "band": self.band,
             "sign": self.sign,
+            "sdf_mode": self.mode,
             "vertices": self.vertices,
             "faces": self.faces,
             "seconds": round(self.seconds, 4),
@@ -87,7 +109,8 @@ class SdfFileInfo:
 
 
 def sdf_file(path: str | os.PathLike, resolution: int, *, normalize: bool = True, padding: float = 0.05,
-             band: float | None = None, sign: str = "auto") -> tuple[np.ndarray, SdfFileInfo]:
+             band: float | None = None, sign: str = "auto", mode: str = "boundary",
+             max_seconds: float | None = None, stage_lines: bool = False) -> tuple[np.ndarray, SdfFileInfo]:
     """The signed distance grid of one mesh file.
 
     Parameters
@@ -102,6 +125,9 @@ def sdf_file(path: str | os.PathLike, resolution: int, *, normalize: bool = True
     band : float, optional, in unit-cube units: exact within, clamped beyond (see
         :func:`mesh_to_sdf`); without normalization the clamp is at ``band / scale``.
     sign : see :func:`mesh_to_sdf`.
+    mode : ``"boundary"`` (Eq. 1, default) or ``"faces"``: see :data:`SDF_MODES`.
+    max_seconds : float, optional: stop with :class:`SdfTooSlow` past this many seconds of SDF.
+    stage_lines : bool: print each stage to stderr once the SDF has taken a few seconds.
 
     Returns
     -------
@@ -112,12 +138,20 @@ def sdf_file(path: str | os.PathLike, resolution: int, *, normalize: bool = True
     ------
     MeshError
         the file cannot be read or holds no valid mesh (the message starts with the path).
+    SdfTooSlow
+        past ``max_seconds`` (its ``stage`` names the step that was running).
     """
     start = time.perf_counter()
     vertices, faces = load_mesh(path)
     unit, norm = normalize_mesh(vertices, padding)
+
+    def line(stage: str, seconds: float) -> None:
+        if seconds >= _STAGE_LINES_AFTER and stage != "done":
+            print(f"{path}: {stage} ({seconds:.0f} s)", file=sys.stderr, flush=True)
+
+    budget = Budget(max_seconds, line if stage_lines else None)
     try:
-        sdf = mesh_to_sdf(unit, faces, resolution, band=band, sign=sign)
+        sdf = mesh_to_sdf(unit, faces, resolution, band=band, sign=sign, clip_hidden=SDF_MODES[mode], budget=budget)
     except MeshError as exc:
         raise MeshError(f"{path}: {exc}") from exc
     lo, hi = np.full(3, EXTENT[0]), np.full(3, EXTENT[1])
@@ -128,7 +162,7 @@ def sdf_file(path: str | os.PathLike, resolution: int, *, normalize: bool = True
         source=str(path), resolution=int(resolution), normalized=bool(normalize),
         extent=(tuple(float(x) for x in lo), tuple(float(x) for x in hi)),  # type: ignore[arg-type]
         normalization=norm, padding=float(padding), band=None if band is None else float(band), sign=sign,
-        vertices=len(vertices), faces=len(faces), seconds=time.perf_counter() - start)
+        vertices=len(vertices), faces=len(faces), seconds=time.perf_counter() - start, mode=mode)
     return sdf, info
 
 
@@ -147,12 +181,15 @@ def write_sdf_file(path: str | os.PathLike, out_dir: str | os.PathLike, resoluti
     return info
 
 
-def _write_one(path: str, out_dir: str, resolution: int, options: dict) -> tuple[str, SdfFileInfo | None, str]:
-    """(path, info or None, error message): one job of :func:`write_sdf_files`. A broken mesh
-    (or a fault of the SDF code on it) is reported, not raised, so the other meshes go on; a
-    fault of the environment (``OSError``: disk full) is raised."""
+def _write_one(path: str, out_dir: str, resolution: int, options: dict):
+    """(path, info or None, error message or :class:`SdfTooSlowRecord`): one job of
+    :func:`write_sdf_files`. A broken mesh (or a fault of the SDF code on it) is reported, not
+    raised, so the other meshes go on; a fault of the environment (``OSError``: disk full) is
+    raised."""
     try:
         return path, write_sdf_file(path, out_dir, resolution, **options), ""
+    except SdfTooSlow as exc:
+        return path, None, SdfTooSlowRecord(path, exc.stage, exc.seconds, exc.max_seconds)
     except MeshError as exc:
         return path, None, str(exc)
     except OSError:
@@ -162,17 +199,21 @@ def _write_one(path: str, out_dir: str, resolution: int, options: dict) -> tuple
 
 
 def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, resolution: int, *,
-                    workers: int = 1, progress: bool = True, **options: Any) -> dict[str, SdfFileInfo | str]:
+                    workers: int = 1, progress: bool = True,
+                    **options: Any) -> dict[str, SdfFileInfo | SdfTooSlowRecord | str]:
     """:func:`write_sdf_file` of many meshes, ``workers`` processes at a time.
 
     A mesh that fails (:class:`MeshError`: unreadable, not a triangle mesh, invalid) is
-    reported on stderr by name and skipped; the others are still written. Workers are killed
+    reported on stderr by name and skipped; the others are still written. A mesh past
+    ``max_seconds`` is reported as too slow (:class:`SdfTooSlowRecord`), not as failed. One
+    mesh with ``progress`` prints its stages once it takes more than a few seconds. Workers are killed
     with the parent (no orphans) and run one thread each. Two meshes of the same stem would
     overwrite each other's files: that is an error before anything is computed.
 
     Returns
     -------
-    dict: path (str, as given) -> its :class:`SdfFileInfo`, or the error message (str).
+    dict: path (str, as given) -> its :class:`SdfFileInfo`, a :class:`SdfTooSlowRecord`, or the
+    error message (str).
     """
     from concurrent.futures import as_completed
 
@@ -187,11 +228,14 @@ def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLi
     results: dict[str, SdfFileInfo | str] = {}
     bar = tqdm(total=len(paths), desc=f"sdf {resolution}^3", unit="mesh", disable=not progress, file=sys.stderr)
 
-    def note(path: str, info: SdfFileInfo | None, error: str) -> None:
+    def note(path: str, info: SdfFileInfo | None, error) -> None:
         results[path] = info if info is not None else error
         if info is None:
-            tqdm.write(f"failed: {error}", file=sys.stderr)
+            tqdm.write(str(error) if isinstance(error, SdfTooSlowRecord) else f"failed: {error}", file=sys.stderr)
         bar.update(1)
+
+    if progress and len(paths) == 1:
+        options = {**options, "stage_lines": True}
 
     try:
         if workers <= 1 or len(paths) <= 1:
