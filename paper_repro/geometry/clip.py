@@ -279,12 +279,15 @@ def _propagated_jumps(soup, pieces, owner, ref_of, seg_owner, seg_other, seg, fr
     return jump_front, jump_back, grazed > 0
 
 
-def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget):
+def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget, cones_from: int | None = None):
     """Step 1 and 2 of :func:`clip_to_boundary` for the faces ``mask`` (F,) bool (all if None).
 
     Returns ``pieces`` (K, 3, 3), their faces ``owner`` (K,), ``uncut`` (F,) bool (chosen faces
     nothing crosses, among the pieces whole), the :class:`_Local` of the faces near them and
-    the segments ``(seg_owner, seg_other, seg, front, back)`` of the chosen faces.
+    the segments ``(seg_owner, seg_other, seg, front, back)`` of the chosen faces. Faces that
+    share a vertex are taken not to cross, except a cone face (index ``>= cones_from``, see
+    :func:`_closed_by_cones`) and a face sharing one vertex with it: the cone leaves its
+    boundary vertex in any direction, through the faces around it.
     """
     v, f = soup.v, soup.f
     eps = 1e-9 * soup.size
@@ -301,8 +304,9 @@ def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget):
         local = _Local(soup, near)
         pairs = near[local.grid.pairs(mask[near])]
     if len(pairs):
-        shared = np.any(f[pairs[:, 0]][:, :, None] == f[pairs[:, 1]][:, None, :], axis=(1, 2))
-        pairs = pairs[~shared]
+        shared = (f[pairs[:, 0]][:, :, None] == f[pairs[:, 1]][:, None, :]).any(axis=2).sum(axis=1)
+        cone_pair = np.zeros(len(pairs), dtype=bool) if cones_from is None else pairs.max(axis=1) >= cones_from
+        pairs = pairs[(shared == 0) | (cone_pair & (shared == 1))]
     seg_owner, seg_other, seg, front, back = _intersection_segments(v, f, pairs, eps)
     keep = chosen[seg_owner]
     order = np.argsort(seg_owner[keep], kind="stable")
@@ -359,7 +363,7 @@ def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, budget: Budge
     closed, cones = _closed_by_cones(soup)
     chosen = np.ones(len(soup.f), dtype=bool) if mask is None else mask
     pieces, owner, uncut, local, segs = _split_faces(closed, np.r_[chosen, np.zeros(len(cones.f), dtype=bool)],
-                                                     budget)
+                                                     budget, cones_from=len(soup.f))
     budget.stage("classify")
     t_front, t_back = _closed_sides(closed, local, pieces, owner, uncut, *segs)
     budget.stage("refine")
