@@ -132,8 +132,11 @@ def _closed_by_cones(soup: _Soup) -> tuple[_Soup, _Soup]:
     mean of its vertices by triangles oriented against it, so ``T`` has no boundary and ``w_T``
     is an integer off ``T``. The winding number is additive over faces, so ``w_S = w_T - w_C``
     everywhere: ``T``'s exact piecewise-constant machinery (:func:`_closed_sides`) and a sum
-    over the few faces of ``C`` (``|C|`` = the number of boundary edges) give ``w_S``.
+    over the few faces of ``C`` (``|C|`` = the number of boundary edges) give ``w_S``. Made
+    once per soup (kept as ``soup.closure``).
     """
+    if soup.closure is not None:
+        return soup.closure
     _, forward, start, _ = soup.edges
     balance = np.add.reduceat(np.where(forward, 1, -1), start).astype(np.int64)
     open_edges = np.flatnonzero(balance)
@@ -161,7 +164,8 @@ def _closed_by_cones(soup: _Soup) -> tuple[_Soup, _Soup]:
     v = np.concatenate([soup.v, apex])
     closed = _Soup(v, np.concatenate([soup.f, cone_f]))
     closed.closed = True  # a chain without boundary by construction, whatever rounding merged
-    return closed, _Soup(v, cone_f)
+    soup.closure = closed, _Soup(v, cone_f)
+    return soup.closure
 
 
 #: Centroid and three points near the corners: where an open soup's pieces are tested.

@@ -52,11 +52,11 @@ from scipy.spatial import cKDTree
 from ..grid import EXTENT, grid_points, voxel_size
 from .budget import Budget
 from .certificate import _uncertified
-from .clip import _clip
+from .clip import _clip, _closed_by_cones
 from .mesh_io import MeshError, validate_mesh
 from .soup import _Soup
 from .triangles import _distance_to, _near_points, _overlapping
-from .winding import _grid_winding, _winding
+from .winding import _FAST_MIN_DISTANCE, FAST_WINDING_TOLERANCE, _grid_winding, _winding, _winding_exact
 
 __all__ = ["SDF_ALGORITHM_VERSION", "SDF_MODES", "mesh_to_sdf"]
 
@@ -143,6 +143,28 @@ def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None,
     return d
 
 
+def _open_grid_winding(d: np.ndarray, resolution: int, q: np.ndarray, soup: _Soup) -> np.ndarray | None:
+    """Winding number of an open soup ``S`` at every grid point: ``w_S = w_T - w_C`` with ``T =
+    S + C`` closed by cones (:func:`~paper_repro.geometry.clip._closed_by_cones`). ``w_T`` by
+    the flood fill of a closed soup (balls empty of ``S`` and of ``C``), ``w_C`` over the few
+    cone faces; exactly where the sum could flip the decision (within
+    :data:`~paper_repro.geometry.winding.FAST_WINDING_TOLERANCE` of 1/2) or near a cone face.
+    ``d`` (R^3,): distances (or lower bounds) to ``S``. None if the flood fill finds no region."""
+    closed, cones = _closed_by_cones(soup)
+    d_c = np.sqrt(cones.squared_distance(q)[0])
+    w_t = _grid_winding(np.minimum(d, d_c), resolution, q, closed)
+    if w_t is None:
+        return None
+    exact_cones = len(cones.f) <= 64  # a direct sum is then cheaper than the tree, and exact
+    w = w_t - (_winding_exact(cones, q) if exact_cones else cones.fast_winding_tree().winding_number(q))
+    doubt = np.abs(w - 0.5) < FAST_WINDING_TOLERANCE
+    if not exact_cones:
+        doubt |= d_c < 2 * _FAST_MIN_DISTANCE * soup.size
+    if doubt.any():
+        w[doubt] = _winding_exact(soup, q[doubt])
+    return w
+
+
 def _band_blocks(soup: _Soup, resolution: int, band: float) -> tuple[np.ndarray, np.ndarray]:
     """Which grid points may lie within ``band`` of the soup, coarse to fine.
 
@@ -213,6 +235,19 @@ def mesh_to_sdf(
     """Signed distance field of a triangle mesh or soup (paper Eq. 1), positive inside.
 
     The mesh is sampled where it stands (see :func:`normalize_mesh` to fill the unit cube).
+
+    What the field means on open meshes and soups: the sign is that of ``w - 1/2`` (``w`` the
+    generalized winding number), and the magnitude is the distance to the faces, or parts of
+    faces, across which ``w`` crosses 1/2: the boundary of the winding-number solid as far as
+    faces bound it. Faces that enclose nothing (inside an overlap, a wall inside a solid, the
+    part of an open sheet where neither side is inside) are ignored, so ``|sdf|`` can exceed
+    the plain distance to the faces (on an open CAD part by up to 0.13 of the cube); where a
+    hole leaves the solid without a face (the ``w = 1/2`` surface spanning it) there is no face
+    to measure, and the distance is to the faces around it. On a watertight mesh without hidden
+    faces it is the exact distance to the surface. ``igl.signed_distance`` with the winding
+    number measures the distance to every face instead (libigl issue 1060: not a distance to
+    any solid's boundary on soups); ``clip_hidden=False`` (``SDF_MODES["faces"]``) gives that,
+    with our sign, in bounded time.
 
     Parameters
     ----------
@@ -291,7 +326,9 @@ def mesh_to_sdf(
         d[near] = dn
 
     budget.stage("winding")
-    w = _grid_winding(d, resolution, q, soup) if sign == "auto" and on_grid and soup.closed else None
+    w = None
+    if sign == "auto" and on_grid:
+        w = (_grid_winding if soup.closed else _open_grid_winding)(d, resolution, q, soup)
     if w is None:
         w = _winding(soup, q, "exact" if sign == "exact" else "fast", d)
 

@@ -41,6 +41,7 @@ class _Soup:
         self._aabb = None
         self._bvh = None
         self._everything = None
+        self.closure = None  # an open soup's closure by cones (clip._closed_by_cones), once made
 
     @property
     def normals(self) -> np.ndarray:
