@@ -52,11 +52,12 @@ class Budget:
     def elapsed(self) -> float:
         return time.perf_counter() - self.start
 
-    def stage(self, name: str) -> None:
-        """Enter stage ``name`` (after checking the clock)."""
+    def stage(self, name: str, check: bool = True) -> None:
+        """Enter stage ``name`` (after checking the clock, unless ``check`` is False)."""
         now = time.perf_counter()
         self.stages[self.stage_name] = self.stages.get(self.stage_name, 0.0) + now - self._since
-        self.check()
+        if check:
+            self.check()
         self.stage_name, self._since = name, now
         if self.progress is not None:
             self.progress(name, now - self.start)
@@ -70,5 +71,5 @@ class Budget:
         self.counts[name] = int(value)
 
     def finish(self) -> None:
-        """Close the current stage's time."""
-        self.stage("done")
+        """Close the current stage's time (a finished field is never thrown away for its time)."""
+        self.stage("done", check=False)
