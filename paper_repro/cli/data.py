@@ -56,6 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--part-voxels", type=float, default=None,
                         help="procedural: thinnest part in voxels of the grid (default: the profile's "
                              "data.min_part_voxels)")
+    parser.add_argument("--max-seconds", type=float, default=None,
+                        help="SDF seconds per shape; a shape past it is reported as too slow and left for a rerun")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace a class folder that holds a dataset of other parameters")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -98,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         seed=data.seed if args.seed is None else args.seed,
         padding=data.padding if args.padding is None else args.padding,
         root=root, split=data.split, band=band, overwrite=args.overwrite,
-        progress=not args.no_progress, part_voxels=parts,
+        progress=not args.no_progress, part_voxels=parts, max_seconds=args.max_seconds,
     )
     for c in report.classes.values():
         state = "merged" if c.merged else f"{c.pending} shapes pending (other shards or a rerun)"

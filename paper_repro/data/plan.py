@@ -93,6 +93,7 @@ class ShapeTask:
     file_type: str | None = None  # file sources: format told from the content
     band: float | None = None  # mesh_to_sdf's band (None: exact everywhere)
     part_voxels: float = procedural.MIN_PART_VOXELS  # procedural: thinnest part, voxels of the grid
+    max_seconds: float | None = None  # time budget of the SDF (not part of the key: values are the same)
 
     @property
     def npy(self) -> Path:
@@ -150,7 +151,7 @@ def _file_items(source: str, category: str, root: Path, count: int | None) -> li
 
 
 def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root, band=None,
-               part_voxels=procedural.MIN_PART_VOXELS) -> ClassPlan:
+               part_voxels=procedural.MIN_PART_VOXELS, max_seconds=None) -> ClassPlan:
     class_dir = Path(out_dir) / category
     key = {"source": source, "category": category, "resolution": int(resolution), "padding": float(padding),
            "sdf_version": geometry.SDF_ALGORITHM_VERSION}
@@ -181,7 +182,7 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
               padding=float(padding), split=assign_split(category, sid, seed, split),
               key=dict(key, id=sid, path=rel, **({"content_sha256": h} if p is not None else {})),
               class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt, band=banded.get("sdf_band"),
-              part_voxels=float(part_voxels))
+              part_voxels=float(part_voxels), max_seconds=max_seconds)
         for (i, sid, p, rel, fmt), h in zip(items, hashes)
     ]
     build = {

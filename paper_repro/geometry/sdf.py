@@ -50,21 +50,33 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from ..grid import EXTENT, grid_points, voxel_size
+from .budget import Budget
 from .certificate import _uncertified
-from .clip import _clip
+from .clip import _clip, _closed_by_cones
 from .mesh_io import MeshError, validate_mesh
 from .soup import _Soup
 from .triangles import _distance_to, _near_points, _overlapping
-from .winding import _grid_winding, _winding
+from .winding import _FAST_MIN_DISTANCE, FAST_WINDING_TOLERANCE, _grid_winding, _winding, _winding_exact
 
-__all__ = ["SDF_ALGORITHM_VERSION", "mesh_to_sdf"]
+__all__ = ["SDF_ALGORITHM_VERSION", "SDF_MODES", "mesh_to_sdf"]
+
+#: The named modes of the field's magnitude -> ``clip_hidden`` of :func:`mesh_to_sdf`.
+#: ``"boundary"``: Eq. 1, the distance to the boundary of the solid ``{w > 1/2}`` (hidden faces
+#: clipped; exact). ``"faces"``: the plain distance to every face with the winding-number sign
+#: (no clipping: bounded time, what igl measures; too small inside overlaps).
+SDF_MODES = {"boundary": True, "faces": False}
 
 #: Version of the values :func:`mesh_to_sdf` computes: raise it when a change moves any value
 #: (a refactor that keeps them keeps it), so datasets can be keyed on it, not on source text.
 #: 2: hidden faces near few uncertified points are no longer clipped in boxes around clusters
 #: of points, which could keep a hidden sliver (values too near the surface, e.g. 4 cells of
 #: procedural table 2 at 32^3 by up to 0.016), but as faces whole, as for many points.
-SDF_ALGORITHM_VERSION = 2
+#: 3: open soups are classified through their closure by cones over the boundary edges
+#: (``w_S = w_T - w_C``, :func:`~paper_repro.geometry.clip._closed_by_cones`) instead of a
+#: fast winding number per piece sample: closed soups (every procedural shape) are computed
+#: by the same code, bit for bit; on open meshes values moved only at cells next to a w = 1/2
+#: transition, within the clipping tolerance (one cell of 32^3 by 3.5e-6 on pybullet's panda hand).
+SDF_ALGORITHM_VERSION = 3
 
 #: Edge, in cells, of the coarsest blocks of a banded field (:func:`_band_blocks`).
 _BAND_BLOCK = 8
@@ -105,7 +117,7 @@ def _upper_bounds(q: np.ndarray, d: np.ndarray, todo: np.ndarray, resolution: in
 
 
 def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None, known=None,
-                    cap: float | None = None) -> np.ndarray:
+                    cap: float | None = None, budget: Budget | None = None) -> np.ndarray:
     """``d`` with ``d[todo]`` replaced by the distance to the soup clipped to its boundary.
 
     A ``todo`` point's nearest boundary point lies within its bound (:func:`_upper_bounds`,
@@ -120,13 +132,37 @@ def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None,
         bound = np.minimum(bound, cap)
     d = d.copy()
     mask = _near_points(soup.tri, pts, bound) if np.isfinite(bound).all() else None
-    pieces = _clip(soup, tol, mask)
+    pieces = _clip(soup, tol, mask, budget)
     if len(pieces) == 0 and mask is None:
         raise MeshError("the soup bounds no solid: its winding number never exceeds 1/2 (inside out?)")
     if mask is None and pieces.shape == soup.tri.shape and np.array_equal(pieces, soup.tri):
         return d  # every face kept whole (an open mesh without hidden parts): nothing moves
+    if budget is not None:
+        budget.stage("distance to pieces")
     d[todo] = np.minimum(_distance_to(pts, pieces), bound)
     return d
+
+
+def _open_grid_winding(d: np.ndarray, resolution: int, q: np.ndarray, soup: _Soup) -> np.ndarray | None:
+    """Winding number of an open soup ``S`` at every grid point: ``w_S = w_T - w_C`` with ``T =
+    S + C`` closed by cones (:func:`~paper_repro.geometry.clip._closed_by_cones`). ``w_T`` by
+    the flood fill of a closed soup (balls empty of ``S`` and of ``C``), ``w_C`` over the few
+    cone faces; exactly where the sum could flip the decision (within
+    :data:`~paper_repro.geometry.winding.FAST_WINDING_TOLERANCE` of 1/2) or near a cone face.
+    ``d`` (R^3,): distances (or lower bounds) to ``S``. None if the flood fill finds no region."""
+    closed, cones = _closed_by_cones(soup)
+    d_c = np.sqrt(cones.squared_distance(q)[0])
+    w_t = _grid_winding(np.minimum(d, d_c), resolution, q, closed)
+    if w_t is None:
+        return None
+    exact_cones = len(cones.f) <= 64  # a direct sum is then cheaper than the tree, and exact
+    w = w_t - (_winding_exact(cones, q) if exact_cones else cones.fast_winding_tree().winding_number(q))
+    doubt = np.abs(w - 0.5) < FAST_WINDING_TOLERANCE
+    if not exact_cones:
+        doubt |= d_c < 2 * _FAST_MIN_DISTANCE * soup.size
+    if doubt.any():
+        w[doubt] = _winding_exact(soup, q[doubt])
+    return w
 
 
 def _band_blocks(soup: _Soup, resolution: int, band: float) -> tuple[np.ndarray, np.ndarray]:
@@ -194,10 +230,24 @@ def mesh_to_sdf(
     clip_tolerance: float | None = None,
     band: float | None = None,
     strict: bool = False,
+    budget: Budget | None = None,
 ) -> np.ndarray:
     """Signed distance field of a triangle mesh or soup (paper Eq. 1), positive inside.
 
     The mesh is sampled where it stands (see :func:`normalize_mesh` to fill the unit cube).
+
+    What the field means on open meshes and soups: the sign is that of ``w - 1/2`` (``w`` the
+    generalized winding number), and the magnitude is the distance to the faces, or parts of
+    faces, across which ``w`` crosses 1/2: the boundary of the winding-number solid as far as
+    faces bound it. Faces that enclose nothing (inside an overlap, a wall inside a solid, the
+    part of an open sheet where neither side is inside) are ignored, so ``|sdf|`` can exceed
+    the plain distance to the faces (on an open CAD part by up to 0.13 of the cube); where a
+    hole leaves the solid without a face (the ``w = 1/2`` surface spanning it) there is no face
+    to measure, and the distance is to the faces around it. On a watertight mesh without hidden
+    faces it is the exact distance to the surface. ``igl.signed_distance`` with the winding
+    number measures the distance to every face instead (libigl issue 1060: not a distance to
+    any solid's boundary on soups); ``clip_hidden=False`` (``SDF_MODES["faces"]``) gives that,
+    with our sign, in bounded time.
 
     Parameters
     ----------
@@ -230,6 +280,9 @@ def mesh_to_sdf(
         What to do when no face meets the sampled box (the grid's cube, or the box of
         ``points``): False warns (:class:`UserWarning` naming both extents), True raises
         :class:`MeshError`.
+    budget : :class:`~paper_repro.geometry.budget.Budget`, optional
+        A time limit (:class:`~paper_repro.geometry.budget.SdfTooSlow`, naming the stage, when
+        past it) and a record of the seconds per stage and the pieces clipped.
 
     Returns
     -------
@@ -247,6 +300,7 @@ def mesh_to_sdf(
     if band is not None and not (on_grid and np.isfinite(band) and band > 0):
         raise ValueError(f"band must be a positive number of world units, on the grid only; got {band!r}"
                          + ("" if on_grid else " with points"))
+    budget = Budget() if budget is None else budget
     soup = _Soup(*validate_mesh(vertices, faces))
     q = grid_points(resolution) if on_grid else np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     if on_grid:
@@ -259,6 +313,7 @@ def mesh_to_sdf(
     near, d = (None, None) if band is None else _band_blocks(soup, resolution, float(band))
     qn = q if near is None else q[near]
 
+    budget.stage("distance")
     if certify:  # the pseudonormal side comes with the distance query at no extra cost
         s, nearest, closest, _ = igl.signed_distance(qn, soup.v, soup.f, igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)
         dn = np.abs(s)
@@ -270,11 +325,15 @@ def mesh_to_sdf(
     else:
         d[near] = dn
 
-    w = _grid_winding(d, resolution, q, soup) if sign == "auto" and on_grid and soup.closed else None
+    budget.stage("winding")
+    w = None
+    if sign == "auto" and on_grid:
+        w = (_grid_winding if soup.closed else _open_grid_winding)(d, resolution, q, soup)
     if w is None:
         w = _winding(soup, q, "exact" if sign == "exact" else "fast", d)
 
     if clip_hidden:
+        budget.stage("certificate")
         wn = w if near is None else w[near]
         todo_n = _uncertified(wn, s < 0, nearest, closest, soup) if certify else np.ones(len(qn), dtype=bool)
         if near is None:
@@ -286,8 +345,9 @@ def mesh_to_sdf(
             # At d >= band the boundary distance (>= d) is clamped to the band whatever it is.
             todo &= d < band
         if todo.any():
-            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known, band)
+            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known, band, budget)
     if band is not None:
         d = np.minimum(d, band)
     out = np.where(w > 0.5, d, -d).astype(np.float32)
+    budget.finish()
     return out.reshape((resolution,) * 3) if on_grid else out
