@@ -9,9 +9,24 @@ so a library user can catch either the precise class or this one.
 
 from __future__ import annotations
 
-__all__ = ["ReproError"]
+import os
+
+__all__ = ["ReproError", "printable", "shorten"]
 
 
 class ReproError(Exception):
     """Base class of the errors a user can cause and fix: the message names the file or
     argument and the problem."""
+
+
+def printable(name: str | os.PathLike) -> str:
+    """A file name for a message or a JSON record: bytes that are not UTF-8 (which Python
+    holds as surrogates) become ``\\xNN`` escapes, so printing or encoding it cannot fail."""
+    return os.fsencode(name).decode("utf-8", errors="backslashreplace")
+
+
+def shorten(text: str, limit: int = 200) -> str:
+    """``text`` cut to at most ``limit`` characters (with ``...`` and the length), so that a
+    message quoting a value from a file stays one readable line whatever the file holds."""
+    text = str(text)
+    return text if len(text) <= limit else f"{text[: limit - 30]}... ({len(text)} characters)"

@@ -1,12 +1,16 @@
-"""Atomic writes: a temporary file in the target folder, then ``os.replace``.
+"""Atomic writes: a temporary file in the target folder, ``fsync``, then ``os.replace``.
 
 No reader ever sees a partial file, and a job killed mid-write leaves the previous
-version (or nothing) in place.
+version (or nothing) in place. The temporary file's data is flushed to the disk (``fsync``)
+before the rename and the folder's entry after it, so that a power loss or a kernel crash
+right after a write leaves the old file or the new one, never a renamed empty one (the
+rename can otherwise reach the disk before the data does).
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import tempfile
@@ -35,10 +39,24 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp_path, 0o666 & ~umask)
+        _fsync(tmp_path)
         os.replace(tmp_path, path)
+        _fsync(path.parent)
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def _fsync(path: Path) -> None:
+    """Flush ``path`` (a file, or a folder's entries) to the disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.ENOTSUP) or not path.is_dir():
+            raise  # a folder on a file system that cannot fsync folders is fine; a file is not
+    finally:
+        os.close(fd)
 
 
 def _write_with(path: str | os.PathLike, writer: Callable[[Path], None]) -> Path:

@@ -11,6 +11,24 @@ no PID guessing and no PID-reuse hazard. The lock file is removed when the lock 
 "is a file", "name too long" and "not writable" into one clear :class:`OutputFolderError`
 instead of a traceback from deep inside the work (and creates nothing).
 
+Hostile lock files
+------------------
+The lock file is opened with ``O_NOFOLLOW | O_NONBLOCK`` and must then be a regular file
+with one link: a ``.lock`` that is a symbolic link, a hard link to a file elsewhere, a FIFO or
+a device is refused with an :class:`OutputFolderError` naming it, and nothing outside the
+folder is ever truncated or written.
+
+Why not ``filelock``
+--------------------
+``filelock`` (installed with torch) also takes an ``flock`` and opens with ``O_NOFOLLOW``,
+but it owns the content of its lock file (the 4.x releases write their own markers there for
+their "soft" fallback), so writing the holder's PID into it, which the "in use: process N"
+message reads, is not something it supports; it leaves the file in place on release, where
+ours unlinks it while still holding the lock (the inode re-check below makes that safe); and
+its behaviour on disk changed across the 3.x and 4.x lines that different torch installs pull
+in. The part we would replace is about 40 lines (:func:`_open_locked` and the writer below), so
+we keep our own.
+
 Example
 -------
 >>> from paper_repro.locks import folder_lock
@@ -21,8 +39,10 @@ Example
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import os
+import stat
 from pathlib import Path
 from typing import Iterator
 
@@ -120,17 +140,44 @@ def lock_holder(folder: str | os.PathLike, name: str = LOCK_NAME) -> int | None:
     The PID says who took the lock last; whether that process still holds it is what
     :func:`folder_lock` finds out.
     """
-    try:
-        text = (Path(folder) / name).read_text().strip()
+    try:  # never follow a link, never block on a FIFO, read at most a few bytes
+        fd = os.open(Path(folder) / name, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
     except OSError:
         return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        text = os.read(fd, 32).decode("ascii", errors="replace").strip()
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
     return int(text) if text.isdigit() else None
+
+
+def _refuse_odd_lock(fd: int, path: Path, what: str, folder: Path) -> None:
+    """Close ``fd`` and raise unless it is a regular file with one link (so that writing the
+    PID into it cannot reach a file outside ``folder``)."""
+    st = os.fstat(fd)
+    if stat.S_ISREG(st.st_mode) and st.st_nlink == 1:
+        return
+    os.close(fd)
+    kind = "a hard link to another file" if stat.S_ISREG(st.st_mode) else "not a regular file"
+    raise OutputFolderError(f"{what} {folder}: its lock file {path} is {kind}; locks never write through "
+                            "links: remove it and rerun")
 
 
 def _open_locked(path: Path, folder: Path, what: str) -> int:
     """A descriptor of ``path`` holding its exclusive flock, or :class:`FolderLockedError`."""
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:  # O_NOFOLLOW met a symbolic link
+                raise OutputFolderError(f"{what} {folder}: its lock file {path} is a symbolic link; locks never "
+                                        "follow links: remove it and rerun") from None
+            raise
+        _refuse_odd_lock(fd, path, what, folder)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import ReproError
+    from ..errors import ReproError, printable
     from ..geometry import write_sdf_files
 
     if args.resolution < 1:
@@ -59,10 +59,11 @@ def run(args: argparse.Namespace) -> int:
                 continue
             lo, hi = info.extent
             units = "unit cube" if info.normalized else "mesh units"
-            print(f"{path}: {info.faces} faces -> {Path(args.out) / Path(path).stem}.npy "
+            print(f"{printable(path)}: {info.faces} faces -> {printable(Path(args.out) / Path(path).stem)}.npy "
                   f"({info.resolution}^3, {units}, extent {_fmt(lo)} .. {_fmt(hi)}, {info.seconds:.2f} s)")
     if failed:
-        print(f"paper-repro sdf: {len(failed)} of {len(results)} meshes failed: {', '.join(failed)}", file=sys.stderr)
+        print(f"paper-repro sdf: {len(failed)} of {len(results)} meshes failed: {', '.join(map(printable, failed))}",
+              file=sys.stderr)
         return 1
     return 0
 

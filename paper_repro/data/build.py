@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import os
 import sys
 import time
 from concurrent.futures import as_completed
@@ -91,6 +92,7 @@ from .dataset import (
     DatasetError,
     content_hash,
     load_split,
+    manifest_problem,
     sample_rows,
 )
 
@@ -202,6 +204,11 @@ def _build_one(task: ShapeTask) -> dict:
     except MemoryError as exc:  # not the input's fault: leave unrecorded, a rerun retries
         return {**record, "status": "failed", "reason": f"out of memory: {exc}"}
     except Exception as exc:  # noqa: BLE001 - bad input must never stop the batch
+        if task.path is not None and task.key.get("content_sha256") is not None and not os.path.exists(task.path):
+            # Present when the build was planned, gone now: missing, not bad. Left unrecorded,
+            # so it is built when it is back.
+            return {**record, "status": "failed",
+                    "reason": f"{task.rel_path}: missing (moved or deleted during the build); rerun when it is back"}
         reason = str(exc) if isinstance(exc, geometry.MeshError) else f"{type(exc).__name__}: {exc}"
         if task.path is not None:  # recorded relative to the root, so the hash is location-free
             reason = reason.replace(task.path, task.rel_path)
@@ -238,6 +245,7 @@ def _is_complete(plan: ClassPlan) -> bool:
     sdf = plan.class_dir / paths.SDF_NAME
     return bool(
         manifest
+        and manifest_problem(manifest) is None
         and manifest.get("build") == plan.build
         and manifest.get("identity") == plan.identity
         and sdf.is_file()

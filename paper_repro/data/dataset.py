@@ -40,6 +40,7 @@ __all__ = [
     "sample_rows",
     "rows_sha256",
     "load_manifest",
+    "manifest_problem",
     "load_split",
     "verify_array",
 ]
@@ -102,11 +103,52 @@ def load_manifest(dataset_dir: str | Path, category: str) -> dict:
                            "(run `paper-repro data` or ensure_dataset)")
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
-    except ValueError as exc:
-        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    except ValueError as exc:  # UnicodeDecodeError included
+        raise DatasetError(f"{path}: not valid JSON ({str(exc)[:120]})") from None
+    if not isinstance(manifest, dict):
+        raise DatasetError(f"{path}: a manifest is a JSON object, this one is a {type(manifest).__name__} "
+                           "(edited or corrupted); rebuild with `paper-repro data`")
     if content_hash(manifest) != manifest.get("manifest_hash"):
         raise DatasetError(f"{path}: content does not match manifest_hash (edited or corrupted)")
+    problem = manifest_problem(manifest)
+    if problem:
+        raise DatasetError(f"{path}: {problem} (edited or corrupted); rebuild with `paper-repro data`")
     return manifest
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def manifest_problem(manifest: Any) -> str | None:
+    """What is wrong with the structure of a manifest (the keys and types that loading and a
+    resumed build read), or None. The integrity record is outside ``manifest_hash``, so its
+    types are checked here, not by the hash."""
+    if not isinstance(manifest, dict):
+        return f"a manifest is a JSON object, not a {type(manifest).__name__}"
+    build, array, splits = manifest.get("build"), manifest.get("array"), manifest.get("splits")
+    if not isinstance(build, dict) or not _is_int(build.get("resolution")):
+        return "'build' must be an object with an integer 'resolution'"
+    if not (isinstance(array, dict) and isinstance(array.get("file"), str) and isinstance(array.get("sha256"), str)
+            and isinstance(array.get("shape"), list)):
+        return "'array' must be an object with 'file', 'shape' and 'sha256'"
+    if not _is_int(manifest.get("n_ok")) or manifest["n_ok"] < 0:
+        return "'n_ok' must be a whole number"
+    if not (isinstance(splits, dict) and all(isinstance(splits.get(k), list) and len(splits[k]) == 2
+                                             and all(_is_int(v) for v in splits[k]) for k in SPLITS)):
+        return f"'splits' must map {', '.join(SPLITS)} to [start, stop] row ranges"
+    shapes = manifest.get("shapes")
+    if not isinstance(shapes, list) or not all(isinstance(e, dict) and _is_int(e.get("index")) for e in shapes):
+        return "'shapes' must be a list of shape records"
+    integrity = manifest.get("integrity")
+    if integrity is not None:
+        if not isinstance(integrity, dict):
+            return f"'integrity' must be an object, not a {type(integrity).__name__}"
+        rows = integrity.get("sample_rows")
+        if not (_is_int(integrity.get("file_size")) and isinstance(integrity.get("sample_sha256"), str)
+                and isinstance(rows, list) and all(_is_int(r) and 0 <= r < max(manifest["n_ok"], 1) for r in rows)):
+            return "'integrity' must hold 'file_size', 'sample_rows' (row numbers) and 'sample_sha256'"
+    return None
 
 
 def verify_array(path: Path, manifest: dict, array: np.ndarray, full: bool = False) -> None:

@@ -9,6 +9,7 @@ import hashlib
 import json
 import os
 import shutil
+import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ import numpy as np
 
 from .. import geometry, paths
 from ..config import DataConfig, check_category
+from ..errors import printable
 from ..provenance import git_revision
 from . import meshes, procedural, shapenet
 from .dataset import SPLITS, DatasetError, canonical_hash
@@ -40,11 +42,13 @@ __all__ = [
 
 
 def read_json(path: Path) -> dict | None:
-    """The JSON object at ``path``, or None when it is missing or unreadable."""
+    """The JSON object at ``path``, or None when it is missing, unreadable or not an object
+    (a list, a number: a record or manifest edited by hand is as good as none)."""
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        obj = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
+    return obj if isinstance(obj, dict) else None
 
 
 SOURCES = ("procedural", "shapenet", "meshes")
@@ -119,13 +123,23 @@ class ClassPlan:
 
 
 def _file_sha256(path: Path) -> str | None:
+    """SHA-256 of a regular file's bytes, or None (missing, unreadable, or no longer a
+    regular file: the listing checked, but a file can be swapped for a FIFO since)."""
     h = hashlib.sha256()
     try:
-        with open(path, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-    except OSError:  # unreadable input: the task reports it as skipped
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError:  # unreadable input: the task reports it
         return None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > meshes.MAX_MESH_BYTES:
+            return None
+        for block in iter(lambda: os.read(fd, 1 << 20), b""):
+            h.update(block)
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
     return h.hexdigest()
 
 
@@ -136,13 +150,16 @@ def _file_items(source: str, category: str, root: Path, count: int | None) -> li
         if not found:
             raise shapenet.ShapeNetError(f"no models of class {category!r} under {root}")
     else:
-        listed, ignored = meshes.list_mesh_files(root)
-        if ignored:
-            print(f"{category}: {len(ignored)} files under {root} are not meshes, left out "
-                  f"(e.g. {', '.join(ignored[:3])})", file=sys.stderr)
-        if not listed:
-            raise meshes.MeshFolderError(f"{root}: holds no mesh file (OBJ, PLY, STL, OFF, GLB)")
-        found = [(rel, p, fmt) for rel, p, fmt in listed]
+        listing = meshes.list_mesh_files(root)
+        if listing.ignored:
+            print(f"{category}: {len(listing.ignored)} files under {root} are not meshes, left out "
+                  f"(e.g. {', '.join(printable(n) for n in listing.ignored[:3])})", file=sys.stderr)
+        for name, reason in listing.refused:
+            print(f"skipped: {category} {name}: {reason}", file=sys.stderr)
+        if not listing.meshes:
+            raise meshes.MeshFolderError(f"{printable(str(root))}: holds no mesh file "
+                                         "(OBJ, PLY, STL, OFF, GLB)")
+        found = list(listing.meshes)
     if count is not None:
         found = found[: int(count)]
     return [(i, sid, str(p), Path(p).relative_to(root).as_posix(), fmt) for i, (sid, p, fmt) in enumerate(found)]

@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..errors import ReproError
+from ..errors import ReproError, printable
 from .triangles import _face_cross
 
 __all__ = ["MeshError", "MESH_SUFFIXES", "mesh_format", "validate_mesh", "load_mesh", "Normalization", "normalize_mesh"]
@@ -110,34 +110,46 @@ def load_mesh(path: str | os.PathLike, file_type: str | None = None) -> tuple[np
     import trimesh
 
     path = Path(path)
+    name = printable(path)  # a name that is not UTF-8 is shown escaped
     if not path.is_file():
-        raise MeshError(f"{path}: no such file")
+        raise MeshError(f"{name}: no such file")
     if file_type is None:
         file_type = mesh_format(path)
     if file_type is None:
         if path.suffix.lower().lstrip(".") not in trimesh.available_formats():
-            raise MeshError(f"{path}: unknown mesh format: the content is none of OBJ, PLY, STL, OFF, GLB and the "
+            raise MeshError(f"{name}: unknown mesh format: the content is none of OBJ, PLY, STL, OFF, GLB and the "
                             f"extension {path.suffix or '(none)'!r} is not one trimesh reads")
     try:
-        mesh = trimesh.load(path, file_type=file_type, force="mesh", process=False)
+        mesh = _trimesh_load(path, name, file_type, force="mesh")
     except Exception as exc:  # trimesh raises many types for bad files
-        raise MeshError(f"{path}: cannot read mesh: {type(exc).__name__}: {exc}") from exc
+        raise MeshError(f"{name}: cannot read mesh: {type(exc).__name__}: {exc}") from exc
     if not isinstance(mesh, trimesh.Trimesh):
-        raise MeshError(f"{path}: not a triangle mesh (read as {type(mesh).__name__})")
+        raise MeshError(f"{name}: not a triangle mesh (read as {type(mesh).__name__})")
     if len(mesh.faces) == 0:  # say why: a file of lines or points is not an empty mesh
         try:
-            raw = trimesh.load(path, file_type=file_type, process=False)
+            raw = _trimesh_load(path, name, file_type)
         except Exception:  # noqa: BLE001 - the first load succeeded; keep its diagnosis
             raw = None
         if raw is not None and not isinstance(raw, (trimesh.Trimesh, trimesh.Scene)):
-            raise MeshError(f"{path}: not a triangle mesh: it holds a {type(raw).__name__}, no faces")
-    return validate_mesh(mesh.vertices, mesh.faces, name=str(path))
+            raise MeshError(f"{name}: not a triangle mesh: it holds a {type(raw).__name__}, no faces")
+    return validate_mesh(mesh.vertices, mesh.faces, name=name)
 
 
 #: Extensions that name a mesh format (lower case, with the dot) -> trimesh ``file_type``.
 MESH_SUFFIXES = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off", ".glb": "glb"}
 
 _HEAD = 4096  # bytes read to tell a format
+
+
+def _trimesh_load(path: Path, name: str, file_type: str | None, **kwargs: Any):
+    """``trimesh.load`` of ``path``; a name that is not UTF-8 (which trimesh cannot open by
+    name) is read through an open file instead."""
+    import trimesh
+
+    if name == str(path):
+        return trimesh.load(path, file_type=file_type, process=False, **kwargs)
+    with open(path, "rb") as fh:
+        return trimesh.load(fh, file_type=file_type or path.suffix.lower().lstrip("."), process=False, **kwargs)
 
 
 def mesh_format(path: str | os.PathLike) -> str | None:

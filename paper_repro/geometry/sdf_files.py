@@ -21,6 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..errors import printable
 from ..grid import EXTENT
 from ..io import atomic_save_npy, atomic_write_json
 from ..parallel import worker_pool
@@ -66,7 +67,7 @@ class SdfFileInfo:
         """The JSON record, with the transform spelled out as ``x_unit = scale * x + translation``."""
         norm = self.normalization
         return {
-            "source": self.source,
+            "source": printable(self.source),
             "resolution": self.resolution,
             "shape": [self.resolution] * 3,
             "dtype": "float32",
@@ -119,7 +120,7 @@ def sdf_file(path: str | os.PathLike, resolution: int, *, normalize: bool = True
     try:
         sdf = mesh_to_sdf(unit, faces, resolution, band=band, sign=sign)
     except MeshError as exc:
-        raise MeshError(f"{path}: {exc}") from exc
+        raise MeshError(f"{printable(path)}: {exc}") from exc
     lo, hi = np.full(3, EXTENT[0]), np.full(3, EXTENT[1])
     if not normalize:
         sdf = (sdf / np.float32(norm.scale)).astype(np.float32)
@@ -158,7 +159,7 @@ def _write_one(path: str, out_dir: str, resolution: int, options: dict) -> tuple
     except OSError:
         raise
     except Exception as exc:  # noqa: BLE001 - reported with the mesh's name, the run goes on
-        return path, None, f"{path}: {type(exc).__name__}: {exc}"
+        return path, None, f"{printable(path)}: {type(exc).__name__}: {exc}"
 
 
 def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, resolution: int, *,
