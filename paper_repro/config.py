@@ -25,7 +25,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from .errors import ReproError
+from .errors import ReproError, printable, shorten
 from .paths import CONFIGS_DIR
 
 __all__ = [
@@ -42,6 +42,10 @@ __all__ = [
     "ConfigError",
     "PROFILES",
     "load_profile",
+    "load_yaml",
+    "check_profile_name",
+    "MAX_PROFILE_BYTES",
+    "MAX_YAML_NODES",
     "profile_from_dict",
     "profile_to_dict",
 ]
@@ -70,6 +74,22 @@ def check_category(name: str) -> str:
     if not isinstance(name, str) or not _CLASS_NAME.fullmatch(name):
         raise ConfigError(f"bad class name {name!r}: use letters, digits, '_', '-' or '.' "
                           "(starting with a letter or digit, at most 64 characters)")
+    return name
+
+
+def check_profile_name(name: str) -> str:
+    """``name`` if it can name a profile: the rules of :func:`check_category`, since a
+    profile's name becomes a folder (``build/samples/<profile>/...``), so it is never a path.
+
+    Raises
+    ------
+    ConfigError
+        naming the bad profile name.
+    """
+    if not isinstance(name, str) or not _CLASS_NAME.fullmatch(name):
+        raise ConfigError(f"bad profile name {shorten(repr(name), 80)}: a profile is a name ({', '.join(PROFILES)}, "
+                          "or letters, digits, '_', '-', '.' naming configs/<name>.yaml) or the path of an existing "
+                          ".yaml file")
     return name
 
 
@@ -251,12 +271,13 @@ class Profile:
         return self.voxel_train.apply(self.train) if kind == "voxel" else self.train
 
     def __post_init__(self) -> None:
+        check_profile_name(self.name)
         for key, value, lo, hi, closed_hi in _numeric_bounds(self):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= lo
                     and (value <= hi if closed_hi else value < hi)):
                 bracket = "]" if closed_hi else ")"
                 raise ConfigError(f"profile {self.name!r}: {key} must be a finite number in [{lo:g}, {hi:g}{bracket}, "
-                                  f"got {value!r}")
+                                  f"got {shorten(repr(value), 80)}")
         r = self.data.resolution
         for name in ("lfg", "voxel"):
             g = getattr(self, name)
@@ -332,7 +353,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
         return _coerce(value, next(a for a in args if a is not type(None)), key)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key}: expected a list, got {value!r}")
+            raise ConfigError(f"{key}: expected a list, got {shorten(repr(value), 80)}")
         args = typing.get_args(tp)
         item_types = [args[0]] * len(value) if len(args) == 2 and args[1] is Ellipsis else list(args)
         if len(item_types) != len(value):
@@ -341,18 +362,19 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
     if tp is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if tp in (int, float, str, bool) and not (isinstance(value, tp) and not (tp is int and isinstance(value, bool))):
-        raise ConfigError(f"{key}: expected {tp.__name__}, got {value!r}")
+        raise ConfigError(f"{key}: expected {tp.__name__}, got {shorten(repr(value), 80)}")
     return value
 
 
 def _build(cls: type, values: Mapping[str, Any], prefix: str, base: Any = None) -> Any:
     if not isinstance(values, Mapping):
-        raise ConfigError(f"{prefix or 'profile'}: expected a mapping, got {values!r}")
+        raise ConfigError(f"{prefix or 'profile'}: expected a mapping, got {shorten(repr(values), 80)}")
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - names)
     if unknown:
-        raise ConfigError(f"unknown config key '{prefix}{unknown[0]}' (known: {', '.join(sorted(names))})")
+        raise ConfigError(f"unknown config key {shorten(repr(f'{prefix}{unknown[0]}'), 80)} "
+                          f"(known: {', '.join(sorted(names))})")
     base = base if base is not None else cls()
     kwargs = {}
     for name, value in values.items():
@@ -379,22 +401,111 @@ def profile_from_dict(values: Mapping[str, Any], name: str | None = None) -> Pro
     return _build(Profile, values, "")
 
 
+#: Largest profile file read, in bytes (the shipped ones are about 2 kB).
+MAX_PROFILE_BYTES = 1 << 20
+
+#: Most YAML nodes a profile (or a ``--set`` value) may expand to, an alias counted as the
+#: whole of what it names: a few hundred bytes of nested aliases (a "billion laughs") would
+#: otherwise expand to gigabytes when the values are copied.
+MAX_YAML_NODES = 10_000
+
+
+def _expanded_nodes(node: yaml.Node, where: str) -> int:
+    """The node count of ``node`` with every alias expanded (memoised on the shared nodes, so
+    counting costs one pass over the file's own nodes)."""
+    memo: dict[int, int] = {}
+    active: set[int] = set()
+
+    def count(n: yaml.Node) -> int:
+        key = id(n)
+        if key in memo:
+            return memo[key]
+        if key in active:
+            raise ConfigError(f"{where}: a YAML alias refers to itself (a recursive value)")
+        active.add(key)
+        total = 1
+        if isinstance(n, yaml.SequenceNode):
+            total += sum(count(c) for c in n.value)
+        elif isinstance(n, yaml.MappingNode):
+            total += sum(count(k) + count(v) for k, v in n.value)
+        active.discard(key)
+        if total > MAX_YAML_NODES:
+            raise ConfigError(f"{where}: the YAML expands to more than {MAX_YAML_NODES} values (nested aliases?); "
+                              "a profile is a few dozen settings")
+        memo[key] = total
+        return total
+
+    return count(node)
+
+
+def load_yaml(text: str, where: str) -> Any:
+    """``yaml.safe_load(text)`` with alias expansion limited (:data:`MAX_YAML_NODES`) and a
+    short message on bad YAML.
+
+    Parameters
+    ----------
+    text : the YAML document.
+    where : how messages name it (a file, ``--set KEY``).
+
+    Raises
+    ------
+    ConfigError
+        not valid YAML, or it expands to too many values; the message is one short line.
+    """
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)  # aliases stay shared nodes: cheap
+        if node is None:
+            return None
+        _expanded_nodes(node, where)
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        first = " ".join(str(exc).split())
+        raise ConfigError(f"{where}: not valid YAML: {shorten(first, 200)}") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: the YAML is nested too deeply") from None
+
+
+def _profile_path(name_or_path: str | Path) -> Path:
+    """The YAML file a profile argument names: an existing ``.yaml``/``.yml`` path, or
+    ``configs/<name>.yaml`` for a name (:func:`check_profile_name`: never a path)."""
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            raise ConfigError(f"no profile file {printable(path)}: it does not exist "
+                              f"(or name a shipped profile: {', '.join(PROFILES)})")
+        return path
+    path = CONFIGS_DIR / f"{check_profile_name(str(name_or_path))}.yaml"
+    if not path.is_file():
+        raise ConfigError(f"no profile {str(name_or_path)!r}: {path} does not exist (known: {', '.join(PROFILES)})")
+    return path
+
+
 def load_profile(name_or_path: str | Path, **overrides: Any) -> Profile:
-    """Load a profile by name (``configs/<name>.yaml``) or from a YAML path.
+    """Load a profile by name (``configs/<name>.yaml``) or from an existing YAML path.
 
     ``overrides`` are nested mappings applied on top, e.g. ``train={"steps": 10}``.
+
+    A name is never a path (``../x`` is refused); the file must be UTF-8 text of at most
+    :data:`MAX_PROFILE_BYTES`, and its YAML may expand to at most :data:`MAX_YAML_NODES`
+    values. Every refusal is a one-line :class:`ConfigError` naming the file.
     """
-    path = Path(name_or_path)
-    if path.suffix not in (".yaml", ".yml"):
-        path = CONFIGS_DIR / f"{name_or_path}.yaml"
-    if not path.is_file():
-        raise ConfigError(f"no profile {name_or_path!r}: {path} does not exist (known: {', '.join(PROFILES)})")
+    path = _profile_path(name_or_path)
+    shown = printable(path)
     try:
-        values = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_PROFILE_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"{shown}: cannot read the profile ({exc.strerror})") from None
+    if len(raw) > MAX_PROFILE_BYTES:
+        raise ConfigError(f"{shown}: more than {MAX_PROFILE_BYTES // 1024} KiB; a profile is a few dozen settings")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{shown}: not UTF-8 text (byte {exc.start} is {raw[exc.start:exc.start + 1]!r}); "
+                          "save the profile as UTF-8") from None
+    values = load_yaml(text, shown) or {}
     if not isinstance(values, dict):
-        raise ConfigError(f"{path}: a profile must be a mapping, got {type(values).__name__}")
+        raise ConfigError(f"{shown}: a profile must be a mapping, got {type(values).__name__}")
     for section, value in overrides.items():
         if isinstance(value, Mapping) and isinstance(values.get(section), Mapping):
             values[section] = {**values[section], **value}
@@ -403,7 +514,7 @@ def load_profile(name_or_path: str | Path, **overrides: Any) -> Profile:
     try:
         return profile_from_dict(values, name=path.stem)
     except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        raise ConfigError(shorten(f"{shown}: {exc}", 400)) from None
 
 
 def profile_to_dict(profile: Profile) -> dict[str, Any]:

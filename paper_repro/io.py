@@ -39,7 +39,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp_path, 0o666 & ~umask)
-        _fsync(tmp_path)
+        try:
+            _fsync(tmp_path)
+        except OSError as exc:  # disk full or I/O error surfacing at the flush
+            raise OSError(exc.errno, f"{path}: writing it failed ({exc.strerror}); the previous file is kept") from None
         os.replace(tmp_path, path)
         _fsync(path.parent)
     finally:

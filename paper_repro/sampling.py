@@ -284,6 +284,8 @@ class _LatentSampler:
         z = torch.as_tensor(z, dtype=torch.float32)
         if z.ndim != 2 or z.shape[1] != self.z_dim:
             raise SamplingError(f"z must be (B, {self.z_dim}), got {tuple(z.shape)}")
+        if not bool(torch.isfinite(z).all()):
+            raise SamplingError(f"z holds NaN or infinite values (first at row {int((~torch.isfinite(z)).any(1).nonzero()[0])})")
         return z
 
     def run(self, z) -> Stages:

@@ -130,6 +130,11 @@ def mode_mask(resolution: int | tuple[int, int, int], cutoff: float, mask: str =
 def _check_field(field: Field) -> None:
     if field.ndim < 3:
         raise ValueError(f"expected a field (R, R, R) or a batch (B, R, R, R), got shape {tuple(field.shape)}")
+    # One NaN would spread through the FFT to every cell of its field, silently.
+    finite = bool(torch.isfinite(field).all()) if isinstance(field, torch.Tensor) else bool(
+        np.isfinite(np.asarray(field)).all())
+    if not finite:
+        raise ValueError("the field holds NaN or infinite values; a low-pass of it would be NaN everywhere")
 
 
 def lowpass(field: Field, cutoff: float, mask: str = "box") -> Field:

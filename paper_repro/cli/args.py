@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-import yaml
+from ..config import CATEGORIES, ConfigError, check_category, check_profile_name, load_yaml
 
-from ..config import CATEGORIES, ConfigError, check_category
-
-__all__ = ["CLASS_HELP", "class_name", "class_list", "non_negative_int", "setting", "settings_overrides"]
+__all__ = ["CLASS_HELP", "class_name", "class_list", "profile_name", "non_negative_int", "setting",
+           "settings_overrides"]
 
 CLASS_HELP = (f"shape class: {', '.join(CATEGORIES)}, or the name of a class built from your own meshes "
               "(`paper-repro data --source meshes`)")
@@ -30,6 +29,15 @@ def class_list(text: str) -> list[str]:
     return names
 
 
+def profile_name(text: str) -> str:
+    """A profile *name* (:func:`paper_repro.config.check_profile_name`: never a path), as an
+    argparse type: for options that name shipped checkpoints or output folders."""
+    try:
+        return check_profile_name(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def non_negative_int(text: str) -> int:
     """An integer >= 0, as an argparse type."""
     try:
@@ -49,9 +57,9 @@ def setting(text: str) -> tuple[list[str], object]:
     if not sep or len(path) != 2 or not all(path):
         raise argparse.ArgumentTypeError(f"expected SECTION.KEY=VALUE (e.g. data.truncation=0.125), got {text!r}")
     try:
-        return path, yaml.safe_load(value)
-    except yaml.YAMLError:
-        raise argparse.ArgumentTypeError(f"{text!r}: the value is not valid YAML") from None
+        return path, load_yaml(value, f"--set {key.strip()[:60]}")
+    except ConfigError as exc:  # bad YAML, or an alias bomb: one short line
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def settings_overrides(settings: list[tuple[list[str], object]] | None) -> dict[str, dict[str, object]]:

@@ -41,14 +41,21 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import ReproError, printable
     from ..geometry import write_sdf_files
 
-    if args.resolution < 1:
-        raise ReproError(f"--resolution must be positive, got {args.resolution}")
+    import math
+
+    from ..data.plan import MAX_RESOLUTION, check_memory
+    from ..locks import check_writable
+
+    if not 1 <= args.resolution <= MAX_RESOLUTION:
+        raise ReproError(f"--resolution must be in 1..{MAX_RESOLUTION}, got {args.resolution}")
     if args.workers < 1:
         raise ReproError(f"--workers must be at least 1, got {args.workers}")
-    if args.band is not None and not args.band > 0:
-        raise ReproError(f"--band must be positive, got {args.band}")
+    if args.band is not None and not (math.isfinite(args.band) and args.band > 0):
+        raise ReproError(f"--band must be a positive, finite distance (unit-cube units), got {args.band}")
     if not 0 <= args.padding < 0.5:
         raise ReproError(f"--padding must be in [0, 0.5), got {args.padding}")
+    check_writable(args.out, "--out")
+    check_memory(args.resolution, min(args.workers, len(args.meshes)), "--workers", "--resolution")
     results = write_sdf_files(args.meshes, args.out, args.resolution, workers=args.workers,
                               progress=not args.quiet, normalize=args.normalize, padding=args.padding,
                               band=args.band, sign=args.sign)

@@ -20,6 +20,7 @@ import numpy as np
 from .. import geometry, paths
 from ..config import DataConfig, check_category
 from ..errors import printable
+from ..parallel import available_memory
 from ..provenance import git_revision
 from . import meshes, procedural, shapenet
 from .dataset import SPLITS, DatasetError, canonical_hash
@@ -31,6 +32,7 @@ __all__ = [
     "BYTES_PER_VOXEL",
     "assign_split",
     "check_build_arguments",
+    "check_memory",
     "estimate_worker_bytes",
     "read_json",
     "parse_shard",
@@ -264,13 +266,6 @@ def estimate_worker_bytes(resolution: int) -> int:
     return int(resolution) ** 3 * BYTES_PER_VOXEL
 
 
-def _available_bytes() -> int | None:
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
-        return None
-
-
 def check_build_arguments(source: str, categories: Sequence[str], resolution: int, count: int | None,
                           padding: float, split: Sequence[float], workers: int) -> None:
     """Validate a build's arguments up front, before anything is written or allocated.
@@ -305,9 +300,16 @@ def check_build_arguments(source: str, categories: Sequence[str], resolution: in
         raise DatasetError(f"split must be three fractions >= 0 summing to 1, got {tuple(split)}")
     if int(workers) < 1:
         raise DatasetError(f"--workers must be >= 1, got {workers}")
-    need, have = estimate_worker_bytes(resolution) * int(workers), _available_bytes()
+    check_memory(resolution, workers)
+
+
+def check_memory(resolution: int, workers: int, workers_flag: str = "--workers",
+                 resolution_flag: str = "--resolution") -> None:
+    """Refuse up front ``workers`` processes of ``resolution^3`` fields that would not fit in
+    the free memory (:func:`estimate_worker_bytes`), with a :class:`DatasetError` naming both."""
+    need, have = estimate_worker_bytes(resolution) * int(workers), available_memory()
     if have is not None and need > have:
-        raise DatasetError(f"a {int(resolution)}^3 build with {int(workers)} workers needs about {need / 2**30:.1f} GiB, "
-                           f"{have / 2**30:.1f} GiB are free: use fewer --workers or a lower --resolution")
+        raise DatasetError(f"{int(resolution)}^3 fields with {int(workers)} workers need about {need / 2**30:.1f} GiB, "
+                           f"{have / 2**30:.1f} GiB are free: use fewer {workers_flag} or a lower {resolution_flag}")
 
 

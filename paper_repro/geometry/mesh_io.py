@@ -78,8 +78,10 @@ def validate_mesh(vertices: Any, faces: Any, name: str = "<array>") -> tuple[np.
         raise MeshError(
             f"{name}: face indices out of range [0, {len(v)}): min {int(f.min())}, max {int(f.max())}"
         )
-    area2 = np.linalg.norm(_face_cross(v, f), axis=1)
-    diag = float(np.linalg.norm(np.ptp(v[f.ravel()], axis=0)))
+    # Judged on the mesh scaled to unit size: at 1e-170 the areas would underflow to zero.
+    unit = v / big if big > 0 else v
+    area2 = np.linalg.norm(_face_cross(unit, f), axis=1)
+    diag = float(np.linalg.norm(np.ptp(unit[f.ravel()], axis=0)))
     keep = area2 > (1e-12 * diag) ** 2
     if not keep.any():
         raise MeshError(f"{name}: all {len(f)} faces are degenerate (zero area)")

@@ -249,6 +249,9 @@ def mesh_to_sdf(
                          + ("" if on_grid else " with points"))
     soup = _Soup(*validate_mesh(vertices, faces))
     q = grid_points(resolution) if on_grid else np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    if not on_grid and not np.isfinite(q).all():
+        raise ValueError(f"points: {int((~np.isfinite(q)).any(axis=1).sum())} query points are NaN or infinite "
+                         f"(first: point {int(np.argmax(~np.isfinite(q).all(axis=1)))})")
     if on_grid:
         _check_overlap(soup, np.full(3, EXTENT[0]), np.full(3, EXTENT[1]), strict)
     elif len(q):

@@ -123,6 +123,9 @@ def sdf_file(path: str | os.PathLike, resolution: int, *, normalize: bool = True
         raise MeshError(f"{printable(path)}: {exc}") from exc
     lo, hi = np.full(3, EXTENT[0]), np.full(3, EXTENT[1])
     if not normalize:
+        if not 1e-30 < 1.0 / norm.scale < 1e30:  # float32 distances would underflow or overflow
+            raise MeshError(f"{printable(path)}: the mesh is {1.0 / norm.scale:.3g} units across, outside what "
+                            "float32 distances in its own units hold (1e-30 .. 1e30): drop --no-normalize")
         sdf = (sdf / np.float32(norm.scale)).astype(np.float32)
         lo, hi = norm.invert(lo), norm.invert(hi)
     info = SdfFileInfo(

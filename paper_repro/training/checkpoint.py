@@ -50,6 +50,7 @@ from ..config import ConfigError, Profile, profile_from_dict
 from ..errors import ReproError
 from ..io import atomic_path
 from ..models import build_models
+from ..parallel import available_memory
 from ..paths import CHECKPOINT_NAME, WEIGHTS_NAME
 
 __all__ = [
@@ -58,6 +59,7 @@ __all__ = [
     "FORMAT_VERSION",
     "RESUMABLE_CHANGES",
     "UNUSED_BY_KIND",
+    "MAX_GENERATOR_BYTES",
     "CheckpointError",
     "CheckpointNotFoundError",
     "capture_rng",
@@ -100,6 +102,11 @@ UNUSED_BY_KIND = {
 }
 
 _ZIP_MAGIC = b"PK\x03\x04"  # torch.save writes a zip archive
+
+#: Largest generator :func:`load_generator` builds from a file's stored profile (float32
+#: bytes); the paper's LFG is about 107 MiB. A larger one is refused before allocation.
+MAX_GENERATOR_BYTES = 4 * 2**30
+
 
 
 class CheckpointError(ReproError, RuntimeError):
@@ -158,7 +165,8 @@ def restore_rng(state: Mapping[str, Any], generators: Mapping[str, torch.Generat
 
 # --------------------------------------------------------------------------- write / read
 def save_checkpoint(path: str | os.PathLike, payload: Mapping[str, Any]) -> Path:
-    """``torch.save`` ``payload`` atomically: a temporary file beside ``path``, fsync, rename.
+    """``torch.save`` ``payload`` atomically (:func:`paper_repro.io.atomic_path`: a temporary
+    file beside ``path``, fsync, rename).
 
     A run killed while writing leaves the previous checkpoint intact.
 
@@ -179,12 +187,7 @@ def save_checkpoint(path: str | os.PathLike, payload: Mapping[str, Any]) -> Path
                     raise
                 # torch reports a failed write as an opaque RuntimeError; give the OSError
                 raise _write_failed(path, writer.error) from None
-            try:
-                fh.flush()
-                os.fsync(fh.fileno())
-            except OSError as exc:
-                raise _write_failed(path, exc) from None
-    return path
+    return path  # atomic_path flushed it to the disk (fsync) before the rename
 
 
 class _RecordingWriter:
@@ -309,7 +312,14 @@ def load_module_state(module: nn.Module, state: Mapping[str, torch.Tensor], path
     Names, shapes and the kind of dtype must match: ``load_state_dict`` would silently cast
     integer tensors into floating parameters (a model of rounded, mostly zero weights).
     """
-    own = module.state_dict()
+    _check_state(module.state_dict(), state, path, what)
+    module.load_state_dict(state)
+
+
+def _check_state(own: Mapping[str, torch.Tensor], state: Mapping[str, torch.Tensor], path: str | os.PathLike,
+                 what: str) -> None:
+    """The checks of :func:`load_module_state` against a module's ``state_dict`` (which may
+    live on the meta device: only names, shapes and dtypes are read)."""
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))
     shapes = [
@@ -344,7 +354,6 @@ def load_module_state(module: nn.Module, state: Mapping[str, torch.Tensor], path
         raise CheckpointError(
             f"{path}: the {what} weights do not fit the model built from its profile; " + "; ".join(parts)
         )
-    module.load_state_dict(state)
 
 
 def state_fingerprint(module: nn.Module) -> str:
@@ -419,9 +428,23 @@ def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torc
         profile = profile_from_dict(obj["profile"])
     except ConfigError as exc:
         raise CheckpointError(f"{path}: its profile does not load with this code: {exc}") from None
+    state = obj["generator"]
+    if not isinstance(state, Mapping) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise CheckpointError(f"{path}: 'generator' is not a state dict of tensors")
+    state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
+    # The stored profile decides what gets built: check its size, names and shapes on the
+    # meta device (no memory) before a real tensor is allocated.
+    with torch.device("meta"):
+        skeleton, _ = build_models(kind, profile)
+    need = sum(t.numel() * 4 for t in skeleton.state_dict().values())
+    limit = min(MAX_GENERATOR_BYTES, available_memory() or MAX_GENERATOR_BYTES)
+    if need > limit:
+        raise CheckpointError(f"{path}: its profile describes a {kind} generator of {need / 2**30:.1f} GiB, more than "
+                              f"the {limit / 2**30:.1f} GiB allowed (the paper's LFG is 0.1 GiB): refused before "
+                              "allocating it")
+    _check_state(skeleton.state_dict(), state, path, "generator")  # names, shapes, dtypes, finiteness
     generator, _ = build_models(kind, profile)
-    state = {k: v.float() if v.is_floating_point() else v for k, v in obj["generator"].items()}
-    load_module_state(generator, state, path, "generator")
+    generator.load_state_dict(state)
     meta = {
         "path": str(path),
         "format": obj["format"],
