@@ -170,8 +170,8 @@ def test_corrupted_or_truncated_arrays_are_refused(tmp_path):
     sdf.write_bytes(good[:-4096])
     with pytest.raises(DatasetError, match="truncated|not a readable"):
         load_split(out, "chair", "train")
-    # Not one of the sampled rows: only the full check sees it (every row is sampled at 3
-    # rows, so use a dataset of more rows than the sample).
+    # Not one of the sampled rows: the sample check alone misses it, the row check of every
+    # load (and the full check) sees it (every row is sampled at 3 rows, so use more rows).
     big = tmp_path / "big"
     build(big, count=20)
     manifest = load_manifest(big, "chair")
@@ -181,7 +181,9 @@ def test_corrupted_or_truncated_arrays_are_refused(tmp_path):
     raw = bytearray(path.read_bytes())
     raw[header + spare * R**3 * 4] ^= 0xFF
     path.write_bytes(bytes(raw))
-    load_split(big, "chair", "all")  # the cheap check passes
+    load_split(big, "chair", "all", verify="sample")  # the cheap check passes
+    with pytest.raises(DatasetError, match=f"row {spare} .* does not match its recorded sha256"):
+        load_split(big, "chair", "all")
     with pytest.raises(DatasetError, match="sha256"):
         load_split(big, "chair", "all", verify="full")
 

@@ -192,3 +192,33 @@ def test_manifests_of_the_wrong_json_type_are_refused_in_one_line(tmp_path, caps
     assert "Traceback" not in capsys.readouterr().err
     assert load_split(out, "chair", "all").shape == (2, R, R, R)
     assert np.isfinite(np.asarray(load_split(out, "chair", "all"))).all()
+
+
+# ------------------------------------------------------------------------------ row 9: every row checked
+
+
+@pytest.mark.parametrize("damage", ["nan", "flip"])
+def test_a_damaged_row_the_sample_check_skips_is_refused_naming_it(tmp_path, capsys, damage):
+    from paper_repro.data.dataset import sample_rows
+
+    out = tmp_path / "ds"
+    B.build_dataset("procedural", ["chair"], R, 20, out, workers=1, progress=False)
+    manifest = load_manifest(out, "chair")
+    n = manifest["n_ok"]
+    row = next(r for r in range(n) if r not in sample_rows(n) and manifest["splits"]["train"][0] <= r
+               < manifest["splits"]["train"][1])
+    array = np.load(out / "chair" / paths.SDF_NAME, mmap_mode="r+")
+    if damage == "nan":
+        array[row, 3, 4, 5] = np.nan
+    else:
+        array[row] = -array[row]
+    array.flush()
+    del array
+    load_split(out, "chair", "train", verify="sample")  # the cheap check alone does not see it
+    shape = next(e["id"] for e in manifest["shapes"] if e.get("row") == row)
+    with pytest.raises(DatasetError, match=rf"row {row} \(shape {shape}\) does not match its recorded sha256"):
+        load_split(out, "chair", "train")
+    assert main(["train", "lfg", "--profile", "smoke", "--class", "chair", "--dataset-dir", str(out), "--out",
+                 str(tmp_path / "run"), "--device", "cpu", "--no-progress", "--set", "train.steps=1"]) == 2
+    err = capsys.readouterr().err
+    assert f"row {row}" in err and "Traceback" not in err

@@ -13,9 +13,12 @@ parts that describe rather than define the data (:data:`UNHASHED`: provenance su
 git revision, the identity versions and the integrity record), so the same data has the same
 hash on every machine and commit, and a refactor of the code changes nothing.
 
-Loading checks the array cheaply every time (its file size, and the SHA-256 of a fixed
-sample of rows recorded at merge time) and fully on request (``verify="full"``: every value
-against ``array.sha256``). A mismatch is a :class:`DatasetError` naming the file.
+Loading checks the array every time: its file size, the SHA-256 of a fixed sample of rows
+recorded at merge time, and (the default, ``verify="rows"``) every row it returns against its
+shape's own ``sdf_sha256``, so that a row edited anywhere (a NaN, a flipped sign) is refused
+naming the row and the shape; this costs one pass over the rows returned, which a training run
+reads anyway. ``verify="sample"`` skips the per-row pass; ``verify="full"`` also checks the
+whole array against ``array.sha256``. A mismatch is a :class:`DatasetError` naming the file.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ __all__ = [
     "manifest_problem",
     "load_split",
     "verify_array",
+    "verify_rows",
 ]
 
 SPLITS = ("train", "val", "test")
@@ -137,6 +141,8 @@ def manifest_problem(manifest: Any) -> str | None:
     if not (isinstance(splits, dict) and all(isinstance(splits.get(k), list) and len(splits[k]) == 2
                                              and all(_is_int(v) for v in splits[k]) for k in SPLITS)):
         return f"'splits' must map {', '.join(SPLITS)} to [start, stop] row ranges"
+    if not all(0 <= splits[k][0] <= splits[k][1] <= manifest["n_ok"] for k in SPLITS):
+        return f"'splits' ranges must lie within the {manifest['n_ok']} rows"
     shapes = manifest.get("shapes")
     if not isinstance(shapes, list) or not all(isinstance(e, dict) and _is_int(e.get("index")) for e in shapes):
         return "'shapes' must be a list of shape records"
@@ -179,8 +185,26 @@ def verify_array(path: Path, manifest: dict, array: np.ndarray, full: bool = Fal
             raise DatasetError(f"{path}: values do not match the recorded sha256 (corrupted); rebuild with `paper-repro data`")
 
 
+def verify_rows(path: Path, manifest: dict, array: np.ndarray, lo: int, hi: int) -> None:
+    """Check rows ``lo:hi`` of ``array`` against their shapes' ``sdf_sha256``, one by one.
+
+    Raises
+    ------
+    DatasetError
+        naming the first row (and its shape) whose bytes differ from its record.
+    """
+    by_row = {e["row"]: e for e in manifest["shapes"] if isinstance(e.get("row"), int)}
+    for row in range(lo, hi):
+        entry = by_row.get(row)
+        if entry is None:
+            raise DatasetError(f"{path}: row {row} belongs to no shape of the manifest (edited or corrupted)")
+        if hashlib.sha256(np.ascontiguousarray(array[row]).tobytes()).hexdigest() != entry.get("sdf_sha256"):
+            raise DatasetError(f"{path}: row {row} (shape {entry.get('id')!s:.80}) does not match its recorded "
+                               "sha256 (edited or corrupted); rebuild with `paper-repro data`")
+
+
 def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, resolution: int | None = None,
-               truncation: float | None = None, verify: str = "sample") -> np.ndarray:
+               truncation: float | None = None, verify: str = "rows") -> np.ndarray:
     """The fields of one split (or ``"all"``) of one class.
 
     Parameters
@@ -192,16 +216,17 @@ def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, 
         another one is a :class:`DatasetError` naming both.
     truncation : when given, the scaling the caller trains with; a dataset stored exact only
         within a smaller band (``build.sdf_band``) is a :class:`DatasetError`.
-    verify : ``"sample"`` (default: file size and a hash of sampled rows) or ``"full"``
-        (every value against the recorded SHA-256; reads the whole file).
+    verify : ``"rows"`` (default: file size, the sampled rows' hash, and every returned row
+        against its shape's hash), ``"sample"`` (the first two only) or ``"full"`` (``"rows"``
+        and the whole array against ``array.sha256``; reads the whole file).
 
     Returns
     -------
     (N, R, R, R) float32, a read-only memory map into the class's array (rows of a split are
     contiguous), raw signed distances, positive inside, grid of :mod:`paper_repro.grid`.
     """
-    if verify not in ("sample", "full"):
-        raise ValueError(f"verify must be 'sample' or 'full', got {verify!r}")
+    if verify not in ("rows", "sample", "full"):
+        raise ValueError(f"verify must be 'rows', 'sample' or 'full', got {verify!r}")
     manifest = load_manifest(dataset_dir, category)
     r = int(manifest["build"]["resolution"])
     if resolution is not None and int(resolution) != r:
@@ -230,4 +255,6 @@ def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, 
             raise DatasetMissingError(f"{path}: missing; rebuild with `paper-repro data`") from None
         raise DatasetError(f"{path}: not a readable .npy array ({exc}); rebuild with `paper-repro data`") from None
     verify_array(path, manifest, array, full=verify == "full")
+    if verify != "sample":
+        verify_rows(path, manifest, array, lo, hi)
     return array[lo:hi]
