@@ -61,7 +61,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(COMMANDS[args.command].run(args) or 0)
     except KeyboardInterrupt:
-        print(f"paper-repro {args.command}: interrupted", file=sys.stderr)
+        # The command is over: a second Ctrl-C while the interpreter winds down (joining the
+        # worker pool's threads) must not print a traceback.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print(f"paper-repro {args.command}: interrupted; rerun the same command to resume", file=sys.stderr)
         return 130
     except (ReproError, OSError) as exc:
         if args.debug:

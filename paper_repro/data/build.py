@@ -76,7 +76,7 @@ from .. import geometry, grid, paths
 from ..config import CATEGORIES, DataConfig, Profile, check_category, load_profile
 from ..io import atomic_path, atomic_save_npy, atomic_write_json
 from ..locks import check_writable, folder_lock
-from ..parallel import default_workers, worker_pool
+from ..parallel import default_workers, job_pool
 from . import procedural, shapenet
 from .plan import (
     ClassPlan,
@@ -349,7 +349,7 @@ def _run_tasks(tasks: list[ShapeTask], workers: int, progress: bool) -> list[dic
             for task in tasks:
                 note(_build_one(task))
         else:
-            with worker_pool(min(workers, len(tasks))) as pool:
+            with job_pool(min(workers, len(tasks))) as pool:  # Ctrl-C: pending cancelled, workers ended
                 futures = [pool.submit(_build_one, t) for t in tasks]
                 try:
                     for fut in as_completed(futures):
@@ -357,9 +357,6 @@ def _run_tasks(tasks: list[ShapeTask], workers: int, progress: bool) -> list[dic
                 except BrokenProcessPool:
                     tqdm.write(f"a worker process died (killed, or out of memory); {len(tasks) - len(records)} shapes "
                                "not built; rerun the same command to resume", file=sys.stderr)
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
     finally:
         bar.close()
     return records

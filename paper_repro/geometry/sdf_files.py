@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from glob import escape as glob_escape
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -24,7 +25,7 @@ import numpy as np
 from ..errors import printable
 from ..grid import EXTENT
 from ..io import atomic_save_npy, atomic_write_json
-from ..parallel import worker_pool
+from ..parallel import job_pool
 from .mesh_io import MeshError, Normalization, load_mesh, normalize_mesh
 from .sdf import SDF_ALGORITHM_VERSION, mesh_to_sdf
 
@@ -165,6 +166,13 @@ def _write_one(path: str, out_dir: str, resolution: int, options: dict) -> tuple
         return path, None, f"{printable(path)}: {type(exc).__name__}: {exc}"
 
 
+def _remove_debris(out_dir: str | os.PathLike, paths: Sequence[str]) -> None:
+    """Delete the temporary files of ``paths``' outputs that ended workers left in ``out_dir``."""
+    for p in paths:
+        for tmp in Path(out_dir).glob(f".{glob_escape(Path(p).stem)}.*.tmp"):
+            tmp.unlink(missing_ok=True)
+
+
 def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, resolution: int, *,
                     workers: int = 1, progress: bool = True, **options: Any) -> dict[str, SdfFileInfo | str]:
     """:func:`write_sdf_file` of many meshes, ``workers`` processes at a time.
@@ -202,14 +210,13 @@ def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLi
             for p in paths:
                 note(*_write_one(p, str(out_dir), resolution, options))
         else:
-            with worker_pool(min(workers, len(paths))) as pool:
+            with job_pool(min(workers, len(paths))) as pool:  # Ctrl-C: pending cancelled, workers ended
                 futures = [pool.submit(_write_one, p, str(out_dir), resolution, options) for p in paths]
-                try:
-                    for fut in as_completed(futures):
-                        note(*fut.result())
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+                for fut in as_completed(futures):
+                    note(*fut.result())
+    except BaseException:
+        _remove_debris(out_dir, paths)  # what ended workers were writing
+        raise
     finally:
         bar.close()
     return {p: results[p] for p in paths if p in results}

@@ -1,0 +1,126 @@
+"""Ctrl-C while workers run (issue 22, row 2): pending jobs cancelled, running workers ended
+even inside one long job, exit 130, no traceback on a second Ctrl-C, and a rerun resumes.
+
+The children run in their own session so that SIGINT reaches their whole process group, as a
+terminal's Ctrl-C does. Times are not asserted (``bench/faults.py`` measures them); the waits
+below are generous limits that only tell a stop from a hang.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from paper_repro import paths
+from paper_repro.paths import REPO_ROOT
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups and /proc: Linux")
+
+LONG_JOBS = textwrap.dedent(
+    """
+    import signal, sys, time
+    from concurrent.futures import as_completed
+    from paper_repro.parallel import job_pool
+
+    try:
+        with job_pool(2) as pool:
+            futures = [pool.submit(time.sleep, 600) for _ in range(6)]  # six "twenty-minute meshes"
+            for fut in as_completed(futures):
+                fut.result()
+    except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # as paper_repro.cli.main does
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
+    """
+)
+
+
+def children(pid: int) -> list[int]:
+    """Live PIDs whose parent is ``pid``."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found.append(int(stat.parent.name))
+    return found
+
+
+def workers_of(proc: subprocess.Popen, n: int, timeout: float = 300) -> list[int]:
+    """Wait until ``proc`` has ``n`` worker processes (spawned: ``spawn_main`` in the command line)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        found = [c for c in children(proc.pid) if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()
+                 and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()]
+        if len(found) >= n:
+            return found
+        time.sleep(0.05)
+    raise AssertionError("the workers never started")
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
+
+
+def interrupt_twice(proc: subprocess.Popen) -> None:
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.2)
+    try:
+        os.killpg(proc.pid, signal.SIGINT)  # a second, impatient Ctrl-C
+    except ProcessLookupError:
+        pass
+
+
+def test_ctrl_c_ends_workers_inside_long_jobs(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-c", LONG_JOBS], stderr=subprocess.PIPE, text=True, env=env(),
+                            start_new_session=True)
+    try:
+        workers = workers_of(proc, 2)
+        interrupt_twice(proc)
+        _, err = proc.communicate(timeout=120)  # the jobs would run ten minutes
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+    time.sleep(0.5)
+    assert not [w for w in workers if alive(w)], "workers left running"
+
+
+def test_ctrl_c_of_a_parallel_build_exits_130_and_a_rerun_resumes(tmp_path):
+    out = tmp_path / "ds"
+    cmd = [sys.executable, "-m", "paper_repro", "data", "--classes", "chair,car", "--resolution", "16", "--count",
+           "6", "--workers", "2", "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env(),
+                            start_new_session=True)
+    try:
+        workers = workers_of(proc, 2)
+        interrupt_twice(proc)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "interrupted; rerun the same command to resume" in err, err
+    assert "Traceback" not in err
+    time.sleep(0.5)
+    assert not [w for w in workers if alive(w)]
+    rerun = subprocess.run(cmd, capture_output=True, text=True, env=env(), timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    for c in ("chair", "car"):
+        assert (out / c / paths.MANIFEST_NAME).is_file()
+    assert not list(out.rglob("*.tmp"))
