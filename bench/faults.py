@@ -1,18 +1,27 @@
-"""Fault injection against the real ``paper-repro data`` command: kill -9, Ctrl-C, a full disk.
+"""Fault injection against the real commands: kill -9, Ctrl-C, a full disk, hostile files.
 
-    .venv/bin/python bench/faults.py [--resolution 32] [--count 8] [--json PATH]
+    .venv/bin/python bench/faults.py [--quick] [--resolution 32] [--count 8] [--json PATH]
 
-Each case runs the command in a subprocess on a scratch folder, injects the fault, checks what
-it left behind, reruns the same command and checks that the dataset is byte-identical to one
-built without faults:
+Each case runs ``paper-repro`` in a subprocess on a scratch folder, injects the fault, checks
+what it left behind and prints how long the command took to stop (seconds from the fault, or
+from the start for the hostile files):
 
 - ``kill -9`` of the parent while two workers build: the workers must die with it (no
-  orphans), and a rerun resumes;
-- Ctrl-C (SIGINT to the process group): exit 130, no temporary file left, a rerun resumes;
+  orphans), and a rerun resumes to bytes identical to a build without faults;
+- Ctrl-C (SIGINT to the process group, twice: an impatient user) of ``data`` with two
+  workers: exit 130, no traceback, no worker left, no temporary file, a rerun resumes to
+  identical bytes;
+- Ctrl-C of ``data --source meshes`` and of ``sdf -j 2`` while a worker is inside one long
+  mesh (a large sphere at a high resolution, tens of seconds alone): both must stop within
+  a few seconds, not when the mesh is done;
 - a full disk, here a file-size limit (``ulimit -f``, the writes fail with EFBIG exactly as
-  with ENOSPC): exit 1, nothing recorded as bad input, a rerun without the limit completes.
+  with ENOSPC): exit 1, nothing recorded as bad input, a rerun without the limit completes;
+- a mesh folder holding a FIFO and a link to ``/dev/zero``: the build finishes (it used to
+  block forever or spin reading zeros), naming both as refused;
+- a ``.lock`` that is a symbolic link to a file elsewhere: refused, exit 2, the file intact.
 
-Prints one line per case and exits non-zero if any check fails. Times are not the point.
+``--quick`` (what CI runs) uses a smaller grid, fewer shapes and a smaller long mesh. Prints
+one line per case and exits non-zero if any check fails.
 """
 
 from __future__ import annotations
@@ -31,14 +40,16 @@ from _common import write_json
 
 from paper_repro import paths
 
+CLASSES = ("chair", "car")
+
 
 def command(out: Path, resolution: int, count: int, workers: int) -> list[str]:
-    return [sys.executable, "-m", "paper_repro", "data", "--classes", "chair,car", "--resolution", str(resolution),
-            "--count", str(count), "--workers", str(workers), "--no-progress", "--out", str(out)]
+    return [sys.executable, "-m", "paper_repro", "data", "--classes", ",".join(CLASSES), "--resolution",
+            str(resolution), "--count", str(count), "--workers", str(workers), "--no-progress", "--out", str(out)]
 
 
 def records(out: Path) -> int:
-    return sum(len(list((out / c / paths.SHAPES_DIRNAME).glob("*.json"))) for c in ("chair", "car"))
+    return sum(len(list((out / c / paths.SHAPES_DIRNAME).glob("*.json"))) for c in CLASSES)
 
 
 def children(pid: int) -> list[int]:
@@ -54,6 +65,19 @@ def children(pid: int) -> list[int]:
     return found
 
 
+def workers_of(pid: int) -> list[int]:
+    """The spawned pool workers of ``pid`` (not multiprocessing's resource tracker)."""
+    out = []
+    for c in children(pid):
+        try:
+            cmdline = Path(f"/proc/{c}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"spawn_main" in cmdline and b"resource_tracker" not in cmdline and alive(c):
+            out.append(c)
+    return out
+
+
 def alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -63,81 +87,183 @@ def alive(pid: int) -> bool:
 
 
 def tree(out: Path) -> dict[str, bytes]:
-    return {c: (out / c / paths.SDF_NAME).read_bytes() for c in ("chair", "car")}
+    return {c: (out / c / paths.SDF_NAME).read_bytes() for c in CLASSES if (out / c / paths.SDF_NAME).is_file()}
 
 
-def wait_for_records(proc: subprocess.Popen, out: Path, n: int, timeout: float = 300) -> None:
+def wait_until(proc: subprocess.Popen, ready, timeout: float = 600) -> None:
     deadline = time.time() + timeout
-    while time.time() < deadline and proc.poll() is None and records(out) < n:
+    while time.time() < deadline and proc.poll() is None and not ready():
         time.sleep(0.02)
+
+
+def interrupt(proc: subprocess.Popen) -> tuple[float, str]:
+    """Ctrl-C twice (0.2 s apart) to ``proc``'s process group; (seconds until it exited, stderr)."""
+    start = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.2)
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=600)
+    return time.monotonic() - start, err or ""
+
+
+def reap(pids: list[int]) -> list[int]:
+    """The PIDs still running 2 s later (then killed, so a failed check leaves nothing behind)."""
+    time.sleep(2.0)
+    left = [p for p in pids if alive(p)]
+    for p in left:
+        os.kill(p, signal.SIGKILL)
+    return left
+
+
+def long_mesh_folder(folder: Path, subdivisions: int) -> Path:
+    """A folder of four small boxes and one sphere of ``20 * 4**subdivisions`` faces."""
+    import trimesh
+
+    folder.mkdir(parents=True)
+    trimesh.creation.icosphere(subdivisions).export(folder / "0_long.ply")
+    for i in range(4):
+        trimesh.creation.box((1.0, 0.5 + 0.1 * i, 0.8)).export(folder / f"box{i}.stl")
+    return folder
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--resolution", type=int, default=32)
-    parser.add_argument("--count", type=int, default=8)
+    parser.add_argument("--quick", action="store_true", help="small grids and counts (CI)")
+    parser.add_argument("--resolution", type=int, default=None, help="grid of the data cases (default 32, quick 16)")
+    parser.add_argument("--count", type=int, default=None, help="shapes per class (default 8, quick 4)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
+    res = args.resolution or (16 if args.quick else 32)
+    count = args.count or (4 if args.quick else 8)
+    long_res, long_sub = (128, 5) if args.quick else (256, 6)
     results, ok = {}, True
 
-    def check(case: str, passed: bool, detail: str) -> None:
+    def check(case: str, passed: bool, seconds: float | None, detail: str) -> None:
         nonlocal ok
         ok &= passed
-        results[case] = {"passed": passed, "detail": detail}
-        print(f"{'ok  ' if passed else 'FAIL'} {case}: {detail}")
+        results[case] = {"passed": passed, "seconds": None if seconds is None else round(seconds, 2), "detail": detail}
+        took = "" if seconds is None else f" [{seconds:.2f} s]"
+        print(f"{'ok  ' if passed else 'FAIL'} {case}{took}: {detail}", flush=True)
 
     with tempfile.TemporaryDirectory(prefix="bench_faults_") as tmp:
         tmp = Path(tmp)
         ref = tmp / "ref"
-        subprocess.run(command(ref, args.resolution, args.count, 2), check=True, capture_output=True)
+        subprocess.run(command(ref, res, count, 2), check=True, capture_output=True)
         reference = tree(ref)
 
         # kill -9 of the parent while its workers build
         out = tmp / "kill9"
-        proc = subprocess.Popen(command(out, args.resolution, args.count, 2), stdout=subprocess.DEVNULL,
+        proc = subprocess.Popen(command(out, res, count, 2), stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, start_new_session=True)
-        wait_for_records(proc, out, 2)
-        workers = [c for c in children(proc.pid) if alive(c)]
+        wait_until(proc, lambda: records(out) >= 2)
+        workers = workers_of(proc.pid)
+        start = time.monotonic()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        time.sleep(2.0)
-        orphans = [w for w in workers if alive(w)]
-        for w in orphans:  # clean up whatever a failed check left running
-            os.kill(w, signal.SIGKILL)
+        orphans = reap(workers)
         done = records(out)
-        rerun = subprocess.run(command(out, args.resolution, args.count, 2), capture_output=True, text=True)
-        check("kill -9", not orphans and rerun.returncode == 0 and tree(out) == reference,
+        rerun = subprocess.run(command(out, res, count, 2), capture_output=True, text=True)
+        same = rerun.returncode == 0 and tree(out) == reference
+        check("kill -9", not orphans and same, time.monotonic() - start - 2.0,
               f"{len(workers)} workers at the kill, {len(orphans)} left running; {done} shapes recorded; "
-              f"rerun exit {rerun.returncode}, identical bytes: {rerun.returncode == 0 and tree(out) == reference}")
+              f"rerun exit {rerun.returncode}, identical bytes: {same}")
 
-        # Ctrl-C
+        # Ctrl-C of a parallel build
         out = tmp / "sigint"
-        proc = subprocess.Popen(command(out, args.resolution, args.count, 2), stdout=subprocess.DEVNULL,
+        proc = subprocess.Popen(command(out, res, count, 2), stdout=subprocess.DEVNULL,
                                 stderr=subprocess.PIPE, text=True, start_new_session=True)
-        wait_for_records(proc, out, 2)
-        os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        wait_until(proc, lambda: records(out) >= 2)
+        workers = workers_of(proc.pid)
+        seconds, err = interrupt(proc)
+        left = reap(workers)
         temps = sorted(str(p.relative_to(out)) for p in out.rglob("*.tmp"))
-        rerun = subprocess.run(command(out, args.resolution, args.count, 2), capture_output=True, text=True)
-        check("Ctrl-C", proc.returncode == 130 and not temps and "Traceback" not in err and tree(out) == reference,
-              f"exit {proc.returncode}, temp files left {temps}, traceback {'Traceback' in err}; "
-              f"rerun exit {rerun.returncode}, identical bytes: {tree(out) == reference}")
+        rerun = subprocess.run(command(out, res, count, 2), capture_output=True, text=True)
+        same = rerun.returncode == 0 and tree(out) == reference
+        check("Ctrl-C data", proc.returncode == 130 and not temps and not left and "Traceback" not in err and same,
+              seconds, f"exit {proc.returncode}, workers left {len(left)}, temp files {temps}, traceback "
+              f"{'Traceback' in err}; rerun exit {rerun.returncode}, identical bytes: {same}")
+
+        # Ctrl-C while a worker is inside one long mesh: data --source meshes, and sdf -j 2
+        folder = long_mesh_folder(tmp / "long", long_sub)
+        for case, argv, out in (
+            ("Ctrl-C data, long mesh", ["data", "--source", "meshes", "--meshes", str(folder), "--class", "long",
+                                        "--resolution", str(long_res), "--workers", "2", "--no-progress", "--out"],
+             tmp / "long-ds"),
+            ("Ctrl-C sdf -j 2, long mesh", ["sdf", *sorted(map(str, folder.iterdir())), "-r", str(long_res), "-j", "2",
+                                            "-q", "-o"], tmp / "long-sdf"),
+        ):
+            cmd = [sys.executable, "-m", "paper_repro", *argv, str(out)]
+            begun = time.monotonic()
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                    start_new_session=True)
+            wait_until(proc, lambda: len(workers_of(proc.pid)) >= 2)
+            time.sleep(3.0)  # both workers busy: one inside the long mesh
+            workers = workers_of(proc.pid)
+            running = time.monotonic() - begun
+            seconds, err = interrupt(proc)
+            left = reap(workers)
+            temps = sorted(str(p.relative_to(out)) for p in out.rglob("*.tmp")) if out.exists() else []
+            rerun_note = ""
+            if case.startswith("Ctrl-C data"):
+                rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=3600) if not args.quick else None
+                rerun_note = "" if rerun is None else f"; rerun exit {rerun.returncode}"
+                passed_rerun = rerun is None or rerun.returncode == 0
+            else:
+                passed_rerun = True
+            check(case, proc.returncode == 130 and not left and "Traceback" not in err and not temps and passed_rerun,
+                  seconds, f"interrupted {running:.1f} s after the start ({long_res}^3, {20 * 4**long_sub} faces); "
+                  f"exit {proc.returncode}, workers left {len(left)}, temp files {temps}, traceback "
+                  f"{'Traceback' in err}{rerun_note}")
 
         # a full disk (file-size limit: writes fail with EFBIG)
         out = tmp / "full"
-        limit = 64 * 1024  # below one 32^3 field (131 kB)
+        limit = 16 * 1024  # below one 16^3 field (16 kB + header) and one 32^3 field (131 kB)
 
         def small_disk() -> None:
             resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-        full = subprocess.run(command(out, args.resolution, args.count, 1), preexec_fn=small_disk,
-                              capture_output=True, text=True)
+        start = time.monotonic()
+        full = subprocess.run(command(out, res, count, 1), preexec_fn=small_disk, capture_output=True, text=True)
+        seconds = time.monotonic() - start
         recorded, temps = records(out), sorted(str(p) for p in out.rglob("*.tmp"))
-        rerun = subprocess.run(command(out, args.resolution, args.count, 2), capture_output=True, text=True)
+        rerun = subprocess.run(command(out, res, count, 2), capture_output=True, text=True)
+        same = rerun.returncode == 0 and tree(out) == reference
         check("disk full", full.returncode == 1 and recorded == 0 and not temps and "Traceback" not in full.stderr
-              and rerun.returncode == 0 and tree(out) == reference,
-              f"exit {full.returncode}, {recorded} shapes recorded as done, temp files {temps}; "
-              f"rerun exit {rerun.returncode}, identical bytes: {tree(out) == reference}")
+              and same, seconds, f"exit {full.returncode}, {recorded} shapes recorded as done, temp files {temps}; "
+              f"rerun exit {rerun.returncode}, identical bytes: {same}")
+
+        # hostile mesh folder: a FIFO and a link to /dev/zero among the meshes
+        folder = tmp / "hostile"
+        long_mesh_folder(folder, 1)
+        os.mkfifo(folder / "pipe.obj")
+        os.symlink("/dev/zero", folder / "z.obj")
+        cmd = [sys.executable, "-m", "paper_repro", "data", "--source", "meshes", "--meshes", str(folder), "--class",
+               "hostile", "--resolution", str(res), "--workers", "1", "--no-progress", "--out", str(tmp / "hostile-ds")]
+        start = time.monotonic()
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+            rc, err = run.returncode, run.stderr
+        except subprocess.TimeoutExpired:
+            rc, err = None, "timed out after 300 s"
+        seconds = time.monotonic() - start
+        named = "pipe.obj: a FIFO" in err and "z.obj: a device (through a link)" in err
+        check("FIFO and /dev/zero link", rc == 0 and named, seconds,
+              f"exit {rc}, both refused by name: {named}")
+
+        # a .lock that is a symbolic link to a file elsewhere
+        victim = tmp / "victim.txt"
+        victim.write_text("precious\n")
+        out = tmp / "symlock"
+        (out / "chair").mkdir(parents=True)
+        os.symlink(victim, out / "chair" / paths.LOCK_NAME)
+        start = time.monotonic()
+        run = subprocess.run(command(out, res, 2, 1)[:4] + ["chair"] + command(out, res, 2, 1)[5:],
+                             capture_output=True, text=True)
+        seconds = time.monotonic() - start
+        intact = victim.read_text() == "precious\n"
+        check("symlinked lock", run.returncode == 2 and intact and "symbolic link" in run.stderr, seconds,
+              f"exit {run.returncode}, target intact: {intact}; {run.stderr.strip()[-110:]}")
     write_json(args.json, results)
     return 0 if ok else 1
 

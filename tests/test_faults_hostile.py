@@ -222,3 +222,15 @@ def test_a_damaged_row_the_sample_check_skips_is_refused_naming_it(tmp_path, cap
                  str(tmp_path / "run"), "--device", "cpu", "--no-progress", "--set", "train.steps=1"]) == 2
     err = capsys.readouterr().err
     assert f"row {row}" in err and "Traceback" not in err
+
+
+# ------------------------------------------------------------------------------ issue 23: tiny splits
+
+
+def test_an_empty_or_tiny_split_is_said(tmp_path, capsys):
+    folder = box_folder(tmp_path / "m", 3)
+    assert data_meshes(folder, tmp_path / "ds") == 0
+    err = capsys.readouterr().err
+    splits = load_manifest(tmp_path / "ds", "boxes")["splits"]
+    assert "warning: boxes: " in err and "split(s) of 3 shapes" in err
+    assert all(f"{name} {hi - lo}" in err for name, (lo, hi) in splits.items())

@@ -440,6 +440,21 @@ def build_dataset(
     return BuildReport(out_dir=out_dir, classes=reports, seconds=time.perf_counter() - start)
 
 
+#: A split with fewer shapes than this is said to be tiny when a class is merged.
+TINY_SPLIT = 5
+
+
+def _warn_small_splits(category: str, splits: dict[str, list[int]], n_ok: int) -> None:
+    """Say on stderr which splits of a merged class are empty or tiny (a 10-mesh class may get
+    no test shape at all: evaluation would then have nothing to compare with)."""
+    small = {name: hi - lo for name, (lo, hi) in splits.items() if hi - lo < TINY_SPLIT}
+    if small and n_ok:
+        what = ", ".join(f"{name} {n}" for name, n in small.items())
+        print(f"warning: {category}: {'empty' if 0 in small.values() else 'tiny'} split(s) of {n_ok} shapes: {what} "
+              "(training uses train, the quality monitor val, evaluation test); add shapes, or change data.split",
+              file=sys.stderr)
+
+
 def _remove_debris(class_dir: Path) -> None:
     """Delete temporary files a killed writer left (only called while holding the lock, so no
     live writer owns them)."""
@@ -483,10 +498,11 @@ def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: i
             recs = [_done_record(t) for t in plan.tasks]
             pending = sum(r is None for r in recs)
             if pending == 0:
-                _merge(plan, recs)
+                manifest = _merge(plan, recs)
                 merged = True
                 n_ok = sum(r["status"] == "ok" for r in recs)
                 print(f"{plan.category}: {n_ok} of {len(recs)} shapes ok -> {plan.class_dir / paths.SDF_NAME}")
+                _warn_small_splits(plan.category, manifest["splits"], n_ok)
         mine = [st["done"].get(t.index) for t in st["mine"]]
         mine = [m for m in mine if m is not None]
         built_ids = {r["index"] for r in st["built"]}
