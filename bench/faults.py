@@ -162,10 +162,11 @@ def main() -> int:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
         orphans = reap(workers)
+        stopped = time.monotonic() - start - 2.0  # reap waited 2 s before looking
         done = records(out)
         rerun = subprocess.run(command(out, res, count, 2), capture_output=True, text=True)
         same = rerun.returncode == 0 and tree(out) == reference
-        check("kill -9", not orphans and same, time.monotonic() - start - 2.0,
+        check("kill -9", not orphans and same, stopped,
               f"{len(workers)} workers at the kill, {len(orphans)} left running; {done} shapes recorded; "
               f"rerun exit {rerun.returncode}, identical bytes: {same}")
 
@@ -258,8 +259,9 @@ def main() -> int:
         (out / "chair").mkdir(parents=True)
         os.symlink(victim, out / "chair" / paths.LOCK_NAME)
         start = time.monotonic()
-        run = subprocess.run(command(out, res, 2, 1)[:4] + ["chair"] + command(out, res, 2, 1)[5:],
-                             capture_output=True, text=True)
+        argv = command(out, res, 2, 1)
+        argv[argv.index("--classes") + 1] = "chair"
+        run = subprocess.run(argv, capture_output=True, text=True)
         seconds = time.monotonic() - start
         intact = victim.read_text() == "precious\n"
         check("symlinked lock", run.returncode == 2 and intact and "symbolic link" in run.stderr, seconds,
