@@ -332,6 +332,7 @@ def test_reasons_name_the_file_relative_to_a_relative_root(tmp_path, monkeypatch
 def test_training_on_a_dataset_of_another_resolution_is_one_line(tmp_path, capsys):
     out = tmp_path / "ds"
     build(out, count=2)  # 16^3
+    capsys.readouterr()  # the build's own notes (a split of 2 shapes is tiny)
     assert main(["train", "lfg", "--profile", "cpu", "--class", "chair", "--dataset-dir", str(out),
                  "--out", str(tmp_path / "run"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
