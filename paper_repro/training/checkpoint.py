@@ -59,7 +59,6 @@ __all__ = [
     "FORMAT_VERSION",
     "RESUMABLE_CHANGES",
     "UNUSED_BY_KIND",
-    "MAX_GENERATOR_BYTES",
     "CheckpointError",
     "CheckpointNotFoundError",
     "capture_rng",
