@@ -47,19 +47,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import ReproError
+    from ..errors import ReproError, printable
     from ..geometry import SdfTooSlowRecord, write_sdf_files
 
-    if args.resolution < 1:
-        raise ReproError(f"--resolution must be positive, got {args.resolution}")
+    import math
+
+    from ..data.plan import MAX_RESOLUTION, check_memory
+    from ..locks import check_writable
+
+    if not 1 <= args.resolution <= MAX_RESOLUTION:
+        raise ReproError(f"--resolution must be in 1..{MAX_RESOLUTION}, got {args.resolution}")
     if args.workers < 1:
         raise ReproError(f"--workers must be at least 1, got {args.workers}")
-    if args.band is not None and not args.band > 0:
-        raise ReproError(f"--band must be positive, got {args.band}")
+    if args.band is not None and not (math.isfinite(args.band) and args.band > 0):
+        raise ReproError(f"--band must be a positive, finite distance (unit-cube units), got {args.band}")
     if not 0 <= args.padding < 0.5:
         raise ReproError(f"--padding must be in [0, 0.5), got {args.padding}")
     if args.max_seconds is not None and not args.max_seconds > 0:
         raise ReproError(f"--max-seconds must be positive, got {args.max_seconds}")
+    check_writable(args.out, "--out")
+    check_memory(args.resolution, min(args.workers, len(args.meshes)), "--workers", "--resolution")
     results = write_sdf_files(args.meshes, args.out, args.resolution, workers=args.workers,
                               progress=not args.quiet, normalize=args.normalize, padding=args.padding,
                               band=args.band, sign=args.sign, mode=args.sdf_mode, max_seconds=args.max_seconds)
@@ -71,13 +78,14 @@ def run(args: argparse.Namespace) -> int:
                 continue
             lo, hi = info.extent
             units = "unit cube" if info.normalized else "mesh units"
-            print(f"{path}: {info.faces} faces -> {Path(args.out) / Path(path).stem}.npy "
+            print(f"{printable(path)}: {info.faces} faces -> {printable(Path(args.out) / Path(path).stem)}.npy "
                   f"({info.resolution}^3, {units}, extent {_fmt(lo)} .. {_fmt(hi)}, {info.seconds:.2f} s)")
     if slow:
         print(f"paper-repro sdf: {len(slow)} of {len(results)} meshes too slow (past --max-seconds "
               f"{args.max_seconds:g}; not written): {', '.join(slow)}", file=sys.stderr)
     if failed:
-        print(f"paper-repro sdf: {len(failed)} of {len(results)} meshes failed: {', '.join(failed)}", file=sys.stderr)
+        print(f"paper-repro sdf: {len(failed)} of {len(results)} meshes failed: {', '.join(map(printable, failed))}",
+              file=sys.stderr)
         return 1
     return 3 if slow else 0
 

@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import os
 import sys
 import time
 from concurrent.futures import as_completed
@@ -75,7 +76,7 @@ from .. import geometry, grid, paths
 from ..config import CATEGORIES, DataConfig, Profile, check_category, require_profile
 from ..io import atomic_path, atomic_save_npy, atomic_write_json
 from ..locks import check_writable, folder_lock
-from ..parallel import default_workers, worker_pool
+from ..parallel import default_workers, job_pool
 from . import procedural, shapenet
 from .plan import (
     ClassPlan,
@@ -91,6 +92,7 @@ from .dataset import (
     DatasetError,
     content_hash,
     load_split,
+    manifest_problem,
     spot_check_rows,
 )
 
@@ -205,6 +207,11 @@ def _build_one(task: ShapeTask) -> dict:
     except geometry.SdfTooSlow as exc:  # slow is not bad: unrecorded, a rerun with more time builds it
         return {**record, "status": "failed", "reason": f"{task.rel_path or task.label()}: {exc}"}
     except Exception as exc:  # noqa: BLE001 - bad input must never stop the batch
+        if task.path is not None and task.key.get("content_sha256") is not None and not os.path.exists(task.path):
+            # Present when the build was planned, gone now: missing, not bad. Left unrecorded,
+            # so it is built when it is back.
+            return {**record, "status": "failed",
+                    "reason": f"{task.rel_path}: missing (moved or deleted during the build); rerun when it is back"}
         reason = str(exc) if isinstance(exc, geometry.MeshError) else f"{type(exc).__name__}: {exc}"
         if task.path is not None:  # recorded relative to the root, so the hash is location-free
             reason = reason.replace(task.path, task.rel_path)
@@ -241,6 +248,7 @@ def _is_complete(plan: ClassPlan) -> bool:
     sdf = plan.class_dir / paths.SDF_NAME
     return bool(
         manifest
+        and manifest_problem(manifest) is None
         and manifest.get("build") == plan.build
         and manifest.get("identity") == plan.identity
         and sdf.is_file()
@@ -344,7 +352,7 @@ def _run_tasks(tasks: list[ShapeTask], workers: int, progress: bool) -> list[dic
             for task in tasks:
                 note(_build_one(task))
         else:
-            with worker_pool(min(workers, len(tasks))) as pool:
+            with job_pool(min(workers, len(tasks))) as pool:  # Ctrl-C: pending cancelled, workers ended
                 futures = [pool.submit(_build_one, t) for t in tasks]
                 try:
                     for fut in as_completed(futures):
@@ -352,9 +360,6 @@ def _run_tasks(tasks: list[ShapeTask], workers: int, progress: bool) -> list[dic
                 except BrokenProcessPool:
                     tqdm.write(f"a worker process died (killed, or out of memory); {len(tasks) - len(records)} shapes "
                                "not built; rerun the same command to resume", file=sys.stderr)
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
     finally:
         bar.close()
     return records
@@ -451,6 +456,21 @@ def build_dataset(
     return BuildReport(out_dir=out_dir, classes=reports, seconds=time.perf_counter() - start)
 
 
+#: A split with fewer shapes than this is said to be tiny when a class is merged.
+TINY_SPLIT = 5
+
+
+def _warn_small_splits(category: str, splits: dict[str, list[int]], n_ok: int) -> None:
+    """Say on stderr which splits of a merged class are empty or tiny (a 10-mesh class may get
+    no test shape at all: evaluation would then have nothing to compare with)."""
+    small = {name: hi - lo for name, (lo, hi) in splits.items() if hi - lo < TINY_SPLIT}
+    if small and n_ok:
+        what = ", ".join(f"{name} {n}" for name, n in small.items())
+        print(f"warning: {category}: {'empty' if 0 in small.values() else 'tiny'} split(s) of {n_ok} shapes: {what} "
+              "(training uses train, the quality monitor val, evaluation test); add shapes, or change data.split",
+              file=sys.stderr)
+
+
 def _remove_debris(class_dir: Path) -> None:
     """Delete temporary files a killed writer left (only called while holding the lock, so no
     live writer owns them)."""
@@ -494,10 +514,11 @@ def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: i
             recs = [_done_record(t) for t in plan.tasks]
             pending = sum(r is None for r in recs)
             if pending == 0:
-                _merge(plan, recs)
+                manifest = _merge(plan, recs)
                 merged = True
                 n_ok = sum(r["status"] == "ok" for r in recs)
                 print(f"{plan.category}: {n_ok} of {len(recs)} shapes ok -> {plan.class_dir / paths.SDF_NAME}")
+                _warn_small_splits(plan.category, manifest["splits"], n_ok)
         mine = [st["done"].get(t.index) for t in st["mine"]]
         mine = [m for m in mine if m is not None]
         built_ids = {r["index"] for r in st["built"]}

@@ -9,6 +9,7 @@ import hashlib
 import json
 import os
 import shutil
+import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,8 @@ import numpy as np
 
 from .. import geometry, paths
 from ..config import DataConfig, check_category
+from ..errors import printable
+from ..parallel import available_memory
 from ..provenance import git_revision
 from . import meshes, procedural, shapenet
 from .dataset import SPLITS, DatasetError, canonical_hash
@@ -29,6 +32,7 @@ __all__ = [
     "BYTES_PER_VOXEL",
     "assign_split",
     "check_build_arguments",
+    "check_memory",
     "estimate_worker_bytes",
     "read_json",
     "parse_shard",
@@ -40,11 +44,13 @@ __all__ = [
 
 
 def read_json(path: Path) -> dict | None:
-    """The JSON object at ``path``, or None when it is missing or unreadable."""
+    """The JSON object at ``path``, or None when it is missing, unreadable or not an object
+    (a list, a number: a record or manifest edited by hand is as good as none)."""
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        obj = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
+    return obj if isinstance(obj, dict) else None
 
 
 SOURCES = ("procedural", "shapenet", "meshes")
@@ -121,13 +127,23 @@ class ClassPlan:
 
 
 def _file_sha256(path: Path) -> str | None:
+    """SHA-256 of a regular file's bytes, or None (missing, unreadable, or no longer a
+    regular file: the listing checked, but a file can be swapped for a FIFO since)."""
     h = hashlib.sha256()
     try:
-        with open(path, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-    except OSError:  # unreadable input: the task reports it as skipped
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError:  # unreadable input: the task reports it
         return None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > meshes.MAX_MESH_BYTES:
+            return None
+        for block in iter(lambda: os.read(fd, 1 << 20), b""):
+            h.update(block)
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
     return h.hexdigest()
 
 
@@ -138,13 +154,16 @@ def _file_items(source: str, category: str, root: Path, count: int | None) -> li
         if not found:
             raise shapenet.ShapeNetError(f"no models of class {category!r} under {root}")
     else:
-        listed, ignored = meshes.list_mesh_files(root)
-        if ignored:
-            print(f"{category}: {len(ignored)} files under {root} are not meshes, left out "
-                  f"(e.g. {', '.join(ignored[:3])})", file=sys.stderr)
-        if not listed:
-            raise meshes.MeshFolderError(f"{root}: holds no mesh file (OBJ, PLY, STL, OFF, GLB)")
-        found = [(rel, p, fmt) for rel, p, fmt in listed]
+        listing = meshes.list_mesh_files(root)
+        if listing.ignored:
+            print(f"{category}: {len(listing.ignored)} files under {root} are not meshes, left out "
+                  f"(e.g. {', '.join(printable(n) for n in listing.ignored[:3])})", file=sys.stderr)
+        for name, reason in listing.refused:
+            print(f"skipped: {category} {name}: {reason}", file=sys.stderr)
+        if not listing.meshes:
+            raise meshes.MeshFolderError(f"{printable(str(root))}: holds no mesh file "
+                                         "(OBJ, PLY, STL, OFF, GLB)")
+        found = list(listing.meshes)
     if count is not None:
         found = found[: int(count)]
     return [(i, sid, str(p), Path(p).relative_to(root).as_posix(), fmt) for i, (sid, p, fmt) in enumerate(found)]
@@ -258,13 +277,6 @@ def estimate_worker_bytes(resolution: int) -> int:
     return int(resolution) ** 3 * BYTES_PER_VOXEL
 
 
-def _available_bytes() -> int | None:
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
-        return None
-
-
 def check_build_arguments(source: str, categories: Sequence[str], resolution: int, count: int | None,
                           padding: float, split: Sequence[float], workers: int) -> None:
     """Validate a build's arguments up front, before anything is written or allocated.
@@ -299,9 +311,16 @@ def check_build_arguments(source: str, categories: Sequence[str], resolution: in
         raise DatasetError(f"split must be three fractions >= 0 summing to 1, got {tuple(split)}")
     if int(workers) < 1:
         raise DatasetError(f"--workers must be >= 1, got {workers}")
-    need, have = estimate_worker_bytes(resolution) * int(workers), _available_bytes()
+    check_memory(resolution, workers)
+
+
+def check_memory(resolution: int, workers: int, workers_flag: str = "--workers",
+                 resolution_flag: str = "--resolution") -> None:
+    """Refuse up front ``workers`` processes of ``resolution^3`` fields that would not fit in
+    the free memory (:func:`estimate_worker_bytes`), with a :class:`DatasetError` naming both."""
+    need, have = estimate_worker_bytes(resolution) * int(workers), available_memory()
     if have is not None and need > have:
-        raise DatasetError(f"a {int(resolution)}^3 build with {int(workers)} workers needs about {need / 2**30:.1f} GiB, "
-                           f"{have / 2**30:.1f} GiB are free: use fewer --workers or a lower --resolution")
+        raise DatasetError(f"{int(resolution)}^3 fields with {int(workers)} workers need about {need / 2**30:.1f} GiB, "
+                           f"{have / 2**30:.1f} GiB are free: use fewer {workers_flag} or a lower {resolution_flag}")
 
 

@@ -15,15 +15,17 @@ from __future__ import annotations
 import os
 import sys
 import time
+from glob import escape as glob_escape
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from ..errors import printable
 from ..grid import EXTENT
 from ..io import atomic_save_npy, atomic_write_json
-from ..parallel import worker_pool
+from ..parallel import job_pool
 from .mesh_io import MeshError, Normalization, load_mesh, normalize_mesh
 from .budget import Budget, SdfTooSlow
 from .sdf import SDF_ALGORITHM_VERSION, SDF_MODES, mesh_to_sdf
@@ -87,7 +89,7 @@ class SdfFileInfo:
         """The JSON record, with the transform spelled out as ``x_unit = scale * x + translation``."""
         norm = self.normalization
         return {
-            "source": self.source,
+            "source": printable(self.source),
             "resolution": self.resolution,
             "shape": [self.resolution] * 3,
             "dtype": "float32",
@@ -153,9 +155,12 @@ def sdf_file(path: str | os.PathLike, resolution: int, *, normalize: bool = True
     try:
         sdf = mesh_to_sdf(unit, faces, resolution, band=band, sign=sign, clip_hidden=SDF_MODES[mode], budget=budget)
     except MeshError as exc:
-        raise MeshError(f"{path}: {exc}") from exc
+        raise MeshError(f"{printable(path)}: {exc}") from exc
     lo, hi = np.full(3, EXTENT[0]), np.full(3, EXTENT[1])
     if not normalize:
+        if not 1e-30 < 1.0 / norm.scale < 1e30:  # float32 distances would underflow or overflow
+            raise MeshError(f"{printable(path)}: the mesh is {1.0 / norm.scale:.3g} units across, outside what "
+                            "float32 distances in its own units hold (1e-30 .. 1e30): drop --no-normalize")
         sdf = (sdf / np.float32(norm.scale)).astype(np.float32)
         lo, hi = norm.invert(lo), norm.invert(hi)
     info = SdfFileInfo(
@@ -195,7 +200,14 @@ def _write_one(path: str, out_dir: str, resolution: int, options: dict):
     except OSError:
         raise
     except Exception as exc:  # noqa: BLE001 - reported with the mesh's name, the run goes on
-        return path, None, f"{path}: {type(exc).__name__}: {exc}"
+        return path, None, f"{printable(path)}: {type(exc).__name__}: {exc}"
+
+
+def _remove_debris(out_dir: str | os.PathLike, paths: Sequence[str]) -> None:
+    """Delete the temporary files of ``paths``' outputs that ended workers left in ``out_dir``."""
+    for p in paths:
+        for tmp in Path(out_dir).glob(f".{glob_escape(Path(p).stem)}.*.tmp"):
+            tmp.unlink(missing_ok=True)
 
 
 def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, resolution: int, *,
@@ -242,14 +254,13 @@ def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLi
             for p in paths:
                 note(*_write_one(p, str(out_dir), resolution, options))
         else:
-            with worker_pool(min(workers, len(paths))) as pool:
+            with job_pool(min(workers, len(paths))) as pool:  # Ctrl-C: pending cancelled, workers ended
                 futures = [pool.submit(_write_one, p, str(out_dir), resolution, options) for p in paths]
-                try:
-                    for fut in as_completed(futures):
-                        note(*fut.result())
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+                for fut in as_completed(futures):
+                    note(*fut.result())
+    except BaseException:
+        _remove_debris(out_dir, paths)  # what ended workers were writing
+        raise
     finally:
         bar.close()
     return {p: results[p] for p in paths if p in results}
