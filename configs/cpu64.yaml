@@ -3,7 +3,8 @@
 # 512-256-128-64), same depth per octave. Widths timed with bench/train_step.py (issue 21:
 # LFG step ~2.2x, HFG ~4.9x the 32^3 cpu profile's). Lengths, part floor, truncation and
 # weight averaging are chosen by equal-budget comparisons (docs/data.md, "Choosing the 64^3
-# profile"); values marked "provisional" are still being measured.
+# profile"); values marked "provisional" are still being measured. Not yet the default: its
+# nine models are still to be trained.
 data:
   resolution: 64
   # >= 100 held-out test shapes per class (split 0.8 / 0.1 / 0.1).
@@ -13,8 +14,9 @@ data:
   # exact within 8 voxels of 64^3, +-0.125 beyond (the scaled fields are the same for every
   # truncation <= the band): several times faster builds.
   sdf_band: 0.125
-  # provisional: thin parts of 2 voxels of 64^3; compared with 4 (the 32^3 data's thickness).
-  min_part_voxels: 2.0
+  # Thin parts of 4 voxels of 64^3 (the 32^3 data's physical thickness): ahead of 2 voxels at
+  # every checkpoint of equal-budget chair LFG runs (docs/data.md, "Choosing the 64^3 profile").
+  min_part_voxels: 4.0
 spectral:
   cutoff: 8
 lfg:
@@ -37,7 +39,8 @@ train:
   steps: 3000
   checkpoint_every: 200
   log_every: 10
-  # The weight average is kept and measured beside the raw generator (quality_ema.csv).
+  # Sample with a weight average of the generator; the raw one is measured beside it
+  # (quality.csv and quality_ema.csv). Not in the paper (docs/differences.md).
   ema_decay: 0.999
 render:
   # as the cpu profile: 512 px a shape.
