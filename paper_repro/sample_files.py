@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 import os
 from pathlib import Path
 from typing import Sequence
@@ -25,7 +26,7 @@ from .sampling import STAGES, Sampler, SamplingError, Stages, VoxelSampler
 from .timing import Timings
 from .training import CheckpointNotFoundError
 
-__all__ = ["MESHABLE_STAGES", "resolve_checkpoints", "check_outputs", "write_samples"]
+__all__ = ["MESHABLE_STAGES", "CONTACT_SHEET_NAME", "resolve_checkpoints", "check_outputs", "write_samples", "contact_sheet"]
 
 
 def resolve_checkpoints(category: str, *, profile: str = "cpu", checkpoint: str | os.PathLike | None = None,
@@ -105,7 +106,10 @@ def write_samples(
 ) -> dict:
     """Sample ``z`` and write, per sample ``i`` and stage ``s``: ``{i:03d}_{s}.{fmt}`` meshes,
     ``{i:03d}_{s}.png`` renders and (``save_fields``) ``{i:03d}_{s}.npy`` fields for every
-    stage; plus ``z.npy`` and ``samples.json`` (settings, git revision, timings, empty surfaces).
+    stage; plus ``z.npy``, ``samples.json`` (settings, git revision, timings, empty surfaces)
+    and, with ``png``, :data:`CONTACT_SHEET_NAME`: one image of the first stage's renders of
+    the first :data:`CONTACT_SHEET_MAX` samples, :data:`CONTACT_SHEET_TILE` pixels a tile, in
+    sample order (a light grey tile for a sample without surface).
 
     Everything is written atomically. A sample whose field has no surface is listed under
     ``"empty"`` in ``samples.json`` and gets no mesh or image. Returns that manifest.
@@ -139,6 +143,8 @@ def write_samples(
             for j in range(len(batch)):
                 writer.write(batch, j, start + j)
                 bar.update(1)
+        if writer.renderer is not None:
+            _save_png(out / CONTACT_SHEET_NAME, contact_sheet(writer.tiles))
     manifest = {
         "kind": sampler.representation,
         "n": int(z.shape[0]),
@@ -176,6 +182,7 @@ class _SampleWriter:
     view: str
     renderer: object | None = None
     empty: list[dict] = dataclasses.field(default_factory=list)
+    tiles: list[np.ndarray | None] = dataclasses.field(default_factory=list)  # the contact sheet's
     timings: Timings = dataclasses.field(default_factory=lambda: Timings("generate", "mesh", "render"))
 
     def write(self, batch: Stages, j: int, i: int) -> None:
@@ -185,20 +192,62 @@ class _SampleWriter:
                 field = batch.stage(name)
                 if field is not None:
                     atomic_save_npy(self.out / f"{i:03d}_{name}.npy", field[j])
+        first = True
         for name in self.stages:
             if batch.stage(name) is None:
                 continue
+            tile = first and self.renderer is not None and len(self.tiles) < CONTACT_SHEET_MAX
+            first = False
             with self.timings("mesh"):
                 try:
                     mesh = batch.mesh(j, name, **self.mesh_kwargs)
                 except EmptySurfaceError as exc:
                     self.empty.append({"index": i, "stage": name, "reason": str(exc)})
+                    if tile:
+                        self.tiles.append(None)
                     continue
                 for fmt in self.mesh_formats:
                     export_mesh(mesh, self.out / f"{i:03d}_{name}.{fmt}")
             if self.renderer is not None:
                 with self.timings("render"):
-                    _save_png(self.out / f"{i:03d}_{name}.png", self.renderer.render(mesh, self.view))
+                    image = self.renderer.render(mesh, self.view)
+                    _save_png(self.out / f"{i:03d}_{name}.png", image)
+                    if tile:
+                        self.tiles.append(_thumbnail(image, CONTACT_SHEET_TILE))
+
+
+#: The one image of a run's samples that ``write_samples`` writes beside them.
+CONTACT_SHEET_NAME = "contact_sheet.png"
+#: Samples shown on it (the first ones), and pixels per tile side.
+CONTACT_SHEET_MAX, CONTACT_SHEET_TILE = 64, 160
+
+
+def _thumbnail(image: np.ndarray, side: int) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.fromarray(image).resize((side, side), Image.LANCZOS))
+
+
+def contact_sheet(tiles: Sequence[np.ndarray | None], columns: int | None = None) -> np.ndarray:
+    """One image of ``tiles`` in rows of ``columns`` (default: about square, at most 8).
+
+    Parameters
+    ----------
+    tiles : (t, t, 3) uint8 images of one size, or None for a light grey tile (a sample
+        without surface); at least one.
+
+    Returns
+    -------
+    (rows * t, columns * t, 3) uint8, white where the last row is short.
+    """
+    side = next((t.shape[0] for t in tiles if t is not None), CONTACT_SHEET_TILE)
+    columns = columns or min(8, math.ceil(math.sqrt(len(tiles))))
+    rows = math.ceil(len(tiles) / columns)
+    sheet = np.full((rows * side, columns * side, 3), 255, np.uint8)
+    for k, tile in enumerate(tiles):
+        r, c = divmod(k, columns)
+        sheet[r * side:(r + 1) * side, c * side:(c + 1) * side] = 230 if tile is None else tile[..., :3]
+    return sheet
 
 
 def _save_png(path: Path, image: np.ndarray) -> None:

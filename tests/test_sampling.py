@@ -263,3 +263,42 @@ def test_write_samples_checks_settings_before_writing(tmp_path):
     with pytest.raises(ValueError, match=r"z must be \(B, 16\)"):
         write_samples(s, torch.zeros(2, 3), tmp_path / "out", formats=("obj",), progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_contact_sheet_tiles_every_sample_in_order():
+    from paper_repro.sample_files import contact_sheet
+
+    red, blue = np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4, 3), np.uint8)
+    red[..., 0], blue[..., 2] = 200, 200
+    sheet = contact_sheet([red, None, blue, red, blue])  # 5 tiles: 3 columns, 2 rows
+    assert sheet.shape == (8, 12, 3) and sheet.dtype == np.uint8
+    assert (sheet[:4, :4] == red).all() and (sheet[:4, 4:8] == 230).all() and (sheet[:4, 8:] == blue).all()
+    assert (sheet[4:, :4] == red).all() and (sheet[4:, 4:8] == blue).all() and (sheet[4:, 8:] == 255).all()
+    assert contact_sheet([None, None]).shape[0] > 0  # no surface anywhere: still one image
+
+
+@pytest.mark.skipif(gl_unavailable_reason() is not None, reason="no offscreen GL")
+def test_sample_writes_one_contact_sheet_of_its_renders(category_dir, tmp_path):
+    from PIL import Image
+
+    from paper_repro.sample_files import CONTACT_SHEET_NAME
+
+    out = tmp_path / "sheet"
+    assert cli_main(["sample", "--checkpoint", str(category_dir), "--n", "5", "--out", str(out), "--formats",
+                     "png", "--size", "64", "--quiet", "--device", "cpu"]) == 0
+    sheet = np.asarray(Image.open(out / CONTACT_SHEET_NAME))
+    side = sheet.shape[0] // 2
+    assert sheet.shape[:2] == (2 * side, 3 * side)  # 5 samples: 3 columns, 2 rows
+    empty = {e["index"] for e in json.loads((out / "samples.json").read_text())["empty"]}
+    for i in range(5):
+        r, c = divmod(i, 3)
+        tile = sheet[r * side:(r + 1) * side, c * side:(c + 1) * side, :3]
+        if i in empty:
+            assert (tile == 230).all()
+        else:  # the tile is sample i's own render, shrunk
+            own = np.asarray(Image.open(out / f"{i:03d}_final.png").convert("RGB").resize((side, side), Image.LANCZOS))
+            assert np.abs(tile.astype(int) - own.astype(int)).max() <= 1
+    # --overwrite clears the old sheet with the other sample files
+    assert cli_main(["sample", "--checkpoint", str(category_dir), "--n", "1", "--out", str(out), "--formats", "obj",
+                     "--quiet", "--device", "cpu", "--overwrite"]) == 0
+    assert not (out / CONTACT_SHEET_NAME).exists()

@@ -145,8 +145,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 #: What ``write_samples`` writes into ``--out``: ``z.npy``, ``samples.json`` and per sample
-#: ``NNN_<stage>.<ext>``. ``--overwrite`` removes exactly these, nothing else.
-_SAMPLE_FILE = r"(z\.npy|samples\.json|\d{3,}_(raw|low|detail|final)\.(npy|obj|ply|stl|glb|png))"
+#: ``NNN_<stage>.<ext>``, ``contact_sheet.png``. ``--overwrite`` removes exactly these, nothing else.
+_SAMPLE_FILE = r"(z\.npy|samples\.json|contact_sheet\.png|\d{3,}_(raw|low|detail|final)\.(npy|obj|ply|stl|glb|png))"
 
 
 def _sample_files(out: Path) -> list[Path]:
