@@ -199,13 +199,13 @@ def test_manifests_of_the_wrong_json_type_are_refused_in_one_line(tmp_path, caps
 
 @pytest.mark.parametrize("damage", ["nan", "flip"])
 def test_a_damaged_row_the_sample_check_skips_is_refused_naming_it(tmp_path, capsys, damage):
-    from paper_repro.data.dataset import sample_rows
+    from paper_repro.data.dataset import spot_check_rows
 
     out = tmp_path / "ds"
     B.build_dataset("procedural", ["chair"], R, 20, out, workers=1, progress=False)
     manifest = load_manifest(out, "chair")
     n = manifest["n_ok"]
-    row = next(r for r in range(n) if r not in sample_rows(n) and manifest["splits"]["train"][0] <= r
+    row = next(r for r in range(n) if r not in spot_check_rows(n) and manifest["splits"]["train"][0] <= r
                < manifest["splits"]["train"][1])
     array = np.load(out / "chair" / paths.SDF_NAME, mmap_mode="r+")
     if damage == "nan":

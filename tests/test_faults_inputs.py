@@ -177,7 +177,7 @@ def test_lfg_and_hfg_of_different_classes_are_refused(tmp_path, category_dir, ca
     assert "trained on different classes" in err and "chair" in err and "table" in err
     assert main(["sample", "--class", "table", "--checkpoint", str(category_dir), "--n", "1", "--quiet",
                  "--out", str(tmp_path / "out")]) == 2
-    assert "--class table, but the checkpoints were trained on 'chair'" in error_line(capsys, "sample")
+    assert "--category table, but the checkpoints were trained on 'chair'" in error_line(capsys, "sample")
     assert not (tmp_path / "out").exists()
 
 

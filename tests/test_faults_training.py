@@ -74,6 +74,7 @@ def snapshot(folder: Path) -> dict[str, bytes]:
 
 
 # --------------------------------------------------------------------------- resume / overwrite
+@pytest.mark.filterwarnings("ignore:quality monitor:UserWarning")  # smoke data: too few val shapes, as warned
 def test_resume_with_nothing_to_resume_names_the_folder(tmp_path, trained, dataset, capsys):
     typo = tmp_path / "rnu"
     assert cli.main(train_args(typo, dataset, "--resume")) == 2
@@ -99,6 +100,7 @@ def test_new_run_over_an_existing_one_needs_overwrite(run, dataset, capsys, kept
     assert snapshot(run) == before, "nothing trained is replaced or cut"
 
 
+@pytest.mark.filterwarnings("ignore:quality monitor:UserWarning")  # smoke data: too few val shapes, as warned
 def test_overwrite_starts_afresh(run, dataset):
     assert cli.main(train_args(run, dataset, "--steps", "1", "--overwrite")) == 0
     assert load_checkpoint(run / CHECKPOINT_NAME)["step"] == 1
@@ -106,6 +108,7 @@ def test_overwrite_starts_afresh(run, dataset):
 
 
 # --------------------------------------------------------------------------- one writer
+@pytest.mark.filterwarnings("ignore:quality monitor:UserWarning")  # smoke data: too few val shapes, as warned
 def test_second_writer_is_refused_and_a_stale_lock_taken_over(run, dataset, capsys):
     before = snapshot(run)
     with lock_held_elsewhere(run) as holder:
@@ -243,6 +246,7 @@ FSIZE_CHILD = textwrap.dedent(
 )
 
 
+@pytest.mark.filterwarnings("ignore:quality monitor:UserWarning")  # smoke data: too few val shapes, as warned
 def test_file_size_limit_while_checkpointing_keeps_the_previous_checkpoint(run, dataset):
     before = (run / CHECKPOINT_NAME).read_bytes()
     weights = (run / WEIGHTS_NAME).read_bytes()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import trimesh
 
 from paper_repro import paths
@@ -31,6 +32,7 @@ def widget_folder(folder):
     return folder
 
 
+@pytest.mark.filterwarnings("ignore:quality monitor:UserWarning")  # smoke data: too few val shapes, as warned
 def test_a_freely_named_class_trains_and_samples(tmp_path, capsys):
     data_root = tmp_path / "data"
     folder = widget_folder(tmp_path / "widgets")

@@ -83,5 +83,7 @@ def test_data_leaves_a_slow_mesh_for_a_rerun(tmp_path, capsys):
 def test_bench_quick_runs_in_seconds():
     res = subprocess.run([sys.executable, str(REPO_ROOT / "bench" / "sdf.py"), "--quick"],
                          capture_output=True, text=True, timeout=300, check=True)
-    rows = [line for line in res.stdout.splitlines() if line.strip().startswith(("chair_6boxes", "spot_holes", "fuze"))]
+    # the --real table's rows (its third column says watertight or not); the other tables follow it
+    rows = [line for line in res.stdout.splitlines() if line.strip().startswith(("chair_6boxes", "spot_holes", "fuze"))
+            and line.split()[2] in ("yes", "no")]
     assert len(rows) == 3 and all("100.000%" in r for r in rows)

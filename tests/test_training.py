@@ -387,6 +387,7 @@ def test_cli_arguments_reach_train(monkeypatch, tmp_path):
 
 
 # --------------------------------------------------------------------------- two processes
+@pytest.mark.filterwarnings("ignore:quality monitor:UserWarning")  # smoke data: too few val shapes, as warned
 def test_cli_trains_on_a_built_dataset(tmp_path):
     """``paper-repro train`` end to end: builds the smoke dataset, trains, records its hash."""
     from paper_repro.cli import main
