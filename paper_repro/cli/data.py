@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import paths
     from ..config import CATEGORIES
     from ..data.build import DatasetError, build_dataset
-    from ..data.procedural import MIN_PART_VOXELS
+    from ..data.plan import dataset_folder
 
     profile = resolve_profile(args, DEFAULT_PROFILE)
     profile_name, data = profile.name, profile.data
@@ -88,8 +88,7 @@ def run(args: argparse.Namespace) -> int:
     band = None if args.exact else data.sdf_band if args.band is None else args.band
     count = args.count if args.count is not None else (data.count if source == "procedural" else None)
     parts = data.min_part_voxels if args.part_voxels is None else args.part_voxels
-    out = args.out or paths.dataset_dir(source, resolution, band=band,
-                                        part_voxels=None if source != "procedural" or parts == MIN_PART_VOXELS else parts)
+    out = args.out or dataset_folder(source, resolution, band=band, part_voxels=parts)
     root = args.meshes if source == "meshes" else (args.shapenet_root or paths.shapenet_root())
     if args.profile is None and args.resolution is None:
         print(f"paper-repro data: building the {profile_name} profile's dataset ({source}, {resolution}^3"

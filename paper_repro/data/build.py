@@ -80,6 +80,7 @@ from ..parallel import default_workers, job_pool
 from . import procedural, shapenet
 from .plan import (
     ClassPlan,
+    dataset_folder,
     ShapeTask,
     check_build_arguments,
     check_folder,
@@ -572,8 +573,7 @@ def ensure_dataset(profile: Profile, categories: Sequence[str] | None = None, ro
                                    f"`paper-repro data --source meshes --meshes DIR --class {c} --resolution {data.resolution}`")
             load_split(out, c, "all", resolution=data.resolution)  # checks manifest, array, resolution
         return out
-    parts = data.min_part_voxels if data.source == "procedural" and data.min_part_voxels != procedural.MIN_PART_VOXELS else None
-    out = paths.dataset_dir(data.source, data.resolution, root, data.sdf_band, parts)
+    out = dataset_folder(data.source, data.resolution, root, data.sdf_band, data.min_part_voxels)
     is_shapenet = data.source == "shapenet"
     count, source_root = (None, paths.shapenet_root()) if is_shapenet else (data.count, None)
     # Already built: no lock needed to read it (a merge replaces files atomically), so runs

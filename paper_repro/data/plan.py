@@ -39,6 +39,7 @@ __all__ = [
     "ShapeTask",
     "ClassPlan",
     "plan_class",
+    "dataset_folder",
     "check_folder",
 ]
 
@@ -167,6 +168,14 @@ def _file_items(source: str, category: str, root: Path, count: int | None) -> li
     if count is not None:
         found = found[: int(count)]
     return [(i, sid, str(p), Path(p).relative_to(root).as_posix(), fmt) for i, (sid, p, fmt) in enumerate(found)]
+
+
+def dataset_folder(source: str, resolution: int, root: Path | None = None, band: float | None = None,
+                   part_voxels: float = procedural.MIN_PART_VOXELS) -> Path:
+    """:func:`paths.dataset_dir` of a build: the part floor names the folder only for a
+    procedural source at a floor other than the default (the key's rule, :func:`plan_class`)."""
+    named = source == "procedural" and float(part_voxels) != procedural.MIN_PART_VOXELS
+    return paths.dataset_dir(source, resolution, root, band, float(part_voxels) if named else None)
 
 
 def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root, band=None,
