@@ -25,6 +25,9 @@ default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:h
 [ "$profile" = cpu ] && default_order="chair:lfg:3000 chair:hfg table:lfg:3000 car:lfg:1500 chair:voxel:1000 \
 table:hfg:1500 car:hfg:1500 table:voxel:1000 car:voxel:1000"
 order=${TRAIN_ORDER:-$default_order}
+# TRAIN_ARGS: more arguments for every run, e.g. "--set train.num_threads=1" for two chains
+# side by side on a 2-core machine (a speed setting: it does not change what is computed).
+read -r -a extra_args <<< "${TRAIN_ARGS:-}"
 for item in $order; do
   IFS=: read -r category kind steps <<< "$item"
   steps_arg=()
@@ -32,12 +35,12 @@ for item in $order; do
   run="$runs/$category/$kind"
   resume=()
   [ -f "$run/checkpoint.pt" ] && resume=(--resume)
-  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" "${resume[@]}" --no-progress "${steps_arg[@]}" "${dataset[@]}")
+  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" "${resume[@]}" --no-progress "${steps_arg[@]}" "${dataset[@]}" "${extra_args[@]}")
   echo "== $(date +%T) ${cmd[*]}"
   "${cmd[@]}"
   ship="checkpoints/$profile/$category/$kind"
   mkdir -p "$ship"
   cp "$run/generator.pt" "$run/config.yaml" "$run/log.csv" "$ship/"
-  [ -f "$run/quality.csv" ] && cp "$run/quality.csv" "$ship/"
+  for f in quality.csv quality_ema.csv; do [ -f "$run/$f" ] && cp "$run/$f" "$ship/"; done
   echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR${steps:+ --steps $steps}" > "$ship/command.txt"
 done

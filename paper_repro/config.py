@@ -220,6 +220,12 @@ class TrainConfig:
     ``ema_decay`` (0: off, the paper's setting): sample and export an exponential moving
     average of the generator's weights with this decay per step
     (:class:`~paper_repro.training.gan.EMA`); training itself is unchanged.
+
+    ``precision``: ``"float32"`` (the paper's, the default) or ``"bfloat16"``, mixed precision:
+    the forward passes of both networks run under ``torch.autocast`` in bfloat16 (convolutions
+    and matrix products; weights, gradients, optimiser state, losses and BatchNorm statistics
+    stay float32), about twice as fast on CPUs with AVX512-BF16 or AMX and on CUDA.
+    Sampling and evaluation always run in float32.
     """
 
     batch_size: int = 32
@@ -233,6 +239,7 @@ class TrainConfig:
     instance_noise: float = 0.0
     label_smoothing: float = 0.0
     ema_decay: float = 0.0
+    precision: str = "float32"
     checkpoint_every: int = 500
     log_every: int = 10
     seed: int = 0
@@ -325,6 +332,9 @@ class Profile:
         if self.data.source not in ("procedural", "shapenet", "meshes"):
             raise ConfigError(f"profile {self.name!r}: unknown data.source {self.data.source!r} "
                               "(known: procedural, shapenet, meshes)")
+        if self.train.precision not in TRAIN_PRECISIONS:
+            raise ConfigError(f"profile {self.name!r}: unknown train.precision {self.train.precision!r} "
+                              f"(known: {', '.join(TRAIN_PRECISIONS)})")
         if self.spectral.mask not in ("box", "sphere", "box_asym", "gaussian"):
             raise ConfigError(f"profile {self.name!r}: unknown spectral.mask {self.spectral.mask!r}")
         if abs(sum(self.data.split) - 1.0) > 1e-6:
@@ -370,6 +380,9 @@ def _numeric_bounds(p: "Profile"):
         rows += [(f"{name}.channels[{i}]", c, 1, inf, False) for i, c in enumerate(g.channels)]
     return rows
 
+
+#: ``train.precision`` values: float32, or bfloat16 mixed precision (autocast).
+TRAIN_PRECISIONS = ("float32", "bfloat16")
 
 #: Named profiles shipped in ``configs/``.
 PROFILES = ("smoke", "cpu", "cpu64", "paper")

@@ -11,12 +11,27 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["ReproError", "printable", "shorten"]
+__all__ = ["BadDataError", "ReproError", "printable", "shorten"]
 
 
 class ReproError(Exception):
     """Base class of the errors a user can cause and fix: the message names the file or
-    argument and the problem."""
+    argument and the problem.
+
+    ``exit_status`` is the command line's exit status for it: 2, a bad argument (a value out
+    of range, a file or folder that does not exist, a run that does not fit the command); the
+    content of a file refused is a :class:`BadDataError`, 1.
+    """
+
+    exit_status = 2
+
+
+class BadDataError(ReproError):
+    """A file's content is refused: an unreadable or degenerate mesh, a corrupt or foreign
+    checkpoint, an edited or damaged dataset. Exit status 1 (as a fault of the environment,
+    which the message tells apart: "error" here, "environment error" there)."""
+
+    exit_status = 1
 
 
 def printable(name: str | os.PathLike) -> str:

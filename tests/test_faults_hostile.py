@@ -219,7 +219,7 @@ def test_a_damaged_row_the_sample_check_skips_is_refused_naming_it(tmp_path, cap
     with pytest.raises(DatasetError, match=rf"row {row} \(shape {shape}\) does not match its recorded sha256"):
         load_split(out, "chair", "train")
     assert main(["train", "lfg", "--profile", "smoke", "--class", "chair", "--dataset-dir", str(out), "--out",
-                 str(tmp_path / "run"), "--device", "cpu", "--no-progress", "--set", "train.steps=1"]) == 2
+                 str(tmp_path / "run"), "--device", "cpu", "--no-progress", "--set", "train.steps=1"]) == 1  # bad data
     err = capsys.readouterr().err
     assert f"row {row}" in err and "Traceback" not in err
 

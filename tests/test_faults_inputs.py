@@ -127,7 +127,7 @@ def test_a_checkpoint_whose_profile_asks_for_a_huge_model_is_refused_before_allo
 def test_a_checkpoint_with_a_malformed_profile_is_one_line(tmp_path, capsys):
     write_weights(tmp_path, "voxel", profile={"train": "x" * 100000})
     assert main(["sample", "--model", "voxel", "--lfg", str(tmp_path / "voxel"), "--n", "1", "--quiet",
-                 "--out", str(tmp_path / "out"), "--formats", "obj"]) == 2
+                 "--out", str(tmp_path / "out"), "--formats", "obj"]) == 1  # bad data
     err = error_line(capsys, "sample")
     assert "its profile does not load" in err and len(err) < 600 and not (tmp_path / "out").exists()
 

@@ -124,3 +124,24 @@ def test_ctrl_c_of_a_parallel_build_exits_130_and_a_rerun_resumes(tmp_path):
     for c in ("chair", "car"):
         assert (out / c / paths.MANIFEST_NAME).is_file()
     assert not list(out.rglob("*.tmp"))
+
+
+def test_sigterm_of_a_parallel_build_ends_its_workers_and_exits_143(tmp_path):
+    """``kill PID`` of the parent alone (a batch system's stop): the same clean-up as Ctrl-C,
+    no traceback and no leaked-semaphore warning of a parent that died under its pool."""
+    out = tmp_path / "ds"
+    cmd = [sys.executable, "-m", "paper_repro", "data", "--classes", "chair,car", "--resolution", "16", "--count",
+           "6", "--workers", "2", "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env(),
+                            start_new_session=True)
+    try:
+        workers = workers_of(proc, 2)
+        proc.terminate()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143 and "terminated (SIGTERM); rerun the same command to resume" in err, err
+    assert "Traceback" not in err and "leaked" not in err, err
+    time.sleep(0.5)
+    assert not [w for w in workers if alive(w)]

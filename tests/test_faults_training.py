@@ -194,7 +194,9 @@ def test_bad_sample_arguments_write_nothing(tmp_path, trained, capsys, extra, me
     assert not out.exists(), "no partial output"
 
 
-def damaged_models(tmp_path: Path, trained: Path) -> dict[str, tuple[Path, str]]:
+def damaged_models(tmp_path: Path, trained: Path) -> dict[str, tuple[Path, str, int]]:
+    """Bad model files and folders: (path, message, exit status: 1 for a file's content, 2 for
+    a bad argument)."""
     data = (trained / WEIGHTS_NAME).read_bytes()
     truncated = tmp_path / "truncated.pt"
     truncated.write_bytes(data[: len(data) // 2])
@@ -204,20 +206,20 @@ def damaged_models(tmp_path: Path, trained: Path) -> dict[str, tuple[Path, str]]
     state = torch.load(trained / WEIGHTS_NAME, weights_only=True)
     hfg = save_checkpoint(tmp_path / "hfg.pt", {**state, "kind": "hfg"})
     return {
-        "truncated": (truncated, f"{truncated}: truncated or corrupt checkpoint"),
-        "integer tensors": (integer, "weights hold integer tensors where floats are expected: "),
-        "wrong kind": (hfg, "wrong kind, it holds a 'hfg' model but 'voxel' was asked for"),
-        "missing": (tmp_path / "nothing.pt", "no such checkpoint file"),
-        "empty folder": (tmp_path, f"holds neither {CHECKPOINT_NAME} nor {WEIGHTS_NAME}"),
+        "truncated": (truncated, f"{truncated}: truncated or corrupt checkpoint", 1),
+        "integer tensors": (integer, "weights hold integer tensors where floats are expected: ", 1),
+        "wrong kind": (hfg, "wrong kind, it holds a 'hfg' model but 'voxel' was asked for", 2),
+        "missing": (tmp_path / "nothing.pt", "no such checkpoint file", 2),
+        "empty folder": (tmp_path, f"holds neither {CHECKPOINT_NAME} nor {WEIGHTS_NAME}", 2),
     }
 
 
 def test_bad_checkpoints_are_one_line_errors(tmp_path, trained, capsys):
     models = tmp_path / "models"
     models.mkdir()
-    for name, (path, message) in damaged_models(models, trained).items():
+    for name, (path, message, status) in damaged_models(models, trained).items():
         out = tmp_path / f"out-{name.replace(' ', '-')}"
-        assert cli.main(sample_args(path, out)) == 2, name
+        assert cli.main(sample_args(path, out)) == status, name
         assert message in error_line(capsys, "sample"), name
         assert not out.exists(), name
 
@@ -227,7 +229,7 @@ def test_resume_from_a_checkpoint_with_integer_weights(run, dataset, capsys):
     state["generator"] = {k: v.to(torch.int32) if v.is_floating_point() else v for k, v in state["generator"].items()}
     save_checkpoint(run / CHECKPOINT_NAME, state)
     before = snapshot(run)
-    assert cli.main(train_args(run, dataset, "--resume", "--steps", "3")) == 2
+    assert cli.main(train_args(run, dataset, "--resume", "--steps", "3")) == 1  # bad data
     assert "generator weights hold integer tensors where floats are expected" in error_line(capsys, "train")
     assert snapshot(run) == before
 

@@ -516,3 +516,47 @@ def test_weight_average_follows_g_never_feeds_back_and_resumes(tmp_path, fields,
     other = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, ema_decay=0.5))
     with pytest.raises(training.CheckpointError, match="train.ema_decay"):
         run("lfg", out, fields, steps=4, profile=other, resume=True)
+
+
+@pytest.mark.parametrize("kind", ["lfg", "hfg"])
+def test_bfloat16_precision_runs_convolutions_in_bfloat16_and_keeps_float32_state(tmp_path, fields, kind,
+                                                                                  monkeypatch):
+    """``train.precision: bfloat16``: the networks' convolutions see bfloat16 inputs during a
+    step (autocast), while weights, optimiser state and losses stay float32, and the trained
+    weights stay close to the float32 run's from the same seed (mixed precision, not another
+    model)."""
+    bf16 = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, precision="bfloat16"))
+    seen = set()
+
+    def spy(module, inputs, output):
+        seen.add(output.dtype)
+
+    handles = []
+    original_init = Trainer.__init__
+
+    def init(self, *a, **kw):
+        original_init(self, *a, **kw)
+        for m in list(self.G.modules()) + list(self.D.modules()):
+            if isinstance(m, (nn.Conv3d, nn.ConvTranspose3d)):
+                handles.append(m.register_forward_hook(spy))
+
+    monkeypatch.setattr(Trainer, "__init__", init)
+    mixed = load_checkpoint(run(kind, tmp_path / "bf16", fields, steps=2, profile=bf16).checkpoint)
+    monkeypatch.setattr(Trainer, "__init__", original_init)
+    assert seen == {torch.bfloat16}
+    plain = load_checkpoint(run(kind, tmp_path / "fp32", fields, steps=2).checkpoint)
+    for part in ("generator", "discriminator"):
+        for name, value in mixed[part].items():
+            if value.is_floating_point():
+                assert value.dtype == torch.float32, (part, name)
+                torch.testing.assert_close(value, plain[part][name], rtol=0.05, atol=2e-3, msg=f"{part}.{name}")
+    exp_avg = [s["exp_avg"] for s in mixed["optimizer_g"]["state"].values()]
+    assert exp_avg and all(t.dtype == torch.float32 for t in exp_avg)
+    differs = [name for name, value in mixed["generator"].items()
+               if value.is_floating_point() and not torch.equal(value, plain["generator"][name])]
+    assert differs  # the arithmetic really changed
+
+
+def test_an_unknown_precision_is_refused_naming_the_key():
+    with pytest.raises(ConfigError, match="train.precision"):
+        dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, precision="float16"))

@@ -46,10 +46,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill PID``, a batch system's stop, ``timeout``) taken as a Ctrl-C: the same
+    clean-up (workers ended, nothing half-written), then exit 143."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``paper-repro``; returns the exit status."""
     if hasattr(signal, "SIGXFSZ"):  # a file-size limit becomes an OSError (EFBIG), not a kill
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _terminate)
     parser = build_parser()
     try:
         args = parser.parse_args(sys.argv[1:] if argv is None else argv)
@@ -60,18 +70,20 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(COMMANDS[args.command].run(args) or 0)
-    except KeyboardInterrupt:
-        # The command is over: a second Ctrl-C while the interpreter winds down (joining the
-        # worker pool's threads) must not print a traceback.
+    except KeyboardInterrupt as exc:
+        # The command is over: a second Ctrl-C or SIGTERM while the interpreter winds down
+        # (joining the worker pool's threads) must not print a traceback.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        print(f"paper-repro {args.command}: interrupted; rerun the same command to resume", file=sys.stderr)
-        return 130
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        print(f"paper-repro {args.command}: {what}; rerun the same command to resume", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
     except (ReproError, OSError) as exc:
         if args.debug:
             raise
         kind = "error" if isinstance(exc, ReproError) else "environment error"
         print(f"paper-repro {args.command}: {kind}: {exc}", file=sys.stderr)
-        return 2 if isinstance(exc, ReproError) else 1
+        return exc.exit_status if isinstance(exc, ReproError) else 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -30,10 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ReproError
+from ..errors import BadDataError, ReproError
 from ..paths import MANIFEST_NAME, SDF_NAME
 
 __all__ = [
+    "CorruptDatasetError",
     "SPLITS",
     "UNHASHED",
     "DatasetError",
@@ -65,6 +66,11 @@ class DatasetError(ReproError, ValueError):
 
 class DatasetMissingError(DatasetError, FileNotFoundError):
     """The dataset (a class's manifest or array) has not been built."""
+
+
+class CorruptDatasetError(DatasetError, BadDataError):
+    """A built dataset's files do not match their record: a manifest that is not valid JSON or
+    not its hash, an array of the wrong shape or size, a row that differs (exit status 1)."""
 
 
 def canonical_hash(obj: Any) -> str:
@@ -109,15 +115,15 @@ def load_manifest(dataset_dir: str | Path, category: str) -> dict:
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
     except ValueError as exc:  # UnicodeDecodeError included
-        raise DatasetError(f"{path}: not valid JSON ({str(exc)[:120]})") from None
+        raise CorruptDatasetError(f"{path}: not valid JSON ({str(exc)[:120]})") from None
     if not isinstance(manifest, dict):
-        raise DatasetError(f"{path}: a manifest is a JSON object, this one is a {type(manifest).__name__} "
+        raise CorruptDatasetError(f"{path}: a manifest is a JSON object, this one is a {type(manifest).__name__} "
                            "(edited or corrupted); rebuild with `paper-repro data`")
     if content_hash(manifest) != manifest.get("manifest_hash"):
-        raise DatasetError(f"{path}: content does not match manifest_hash (edited or corrupted)")
+        raise CorruptDatasetError(f"{path}: content does not match manifest_hash (edited or corrupted)")
     problem = manifest_problem(manifest)
     if problem:
-        raise DatasetError(f"{path}: {problem} (edited or corrupted); rebuild with `paper-repro data`")
+        raise CorruptDatasetError(f"{path}: {problem} (edited or corrupted); rebuild with `paper-repro data`")
     return manifest
 
 
@@ -169,21 +175,21 @@ def verify_array(path: Path, manifest: dict, array: np.ndarray, full: bool = Fal
     """
     expected = manifest["array"]["shape"]
     if list(array.shape) != expected:
-        raise DatasetError(f"{path}: array of shape {list(array.shape)}, the manifest says {expected}")
+        raise CorruptDatasetError(f"{path}: array of shape {list(array.shape)}, the manifest says {expected}")
     integrity = manifest.get("integrity") or {}
     size = integrity.get("file_size")
     if size is not None and path.stat().st_size != size:
-        raise DatasetError(f"{path}: {path.stat().st_size} bytes, the manifest says {size} (truncated or replaced)")
+        raise CorruptDatasetError(f"{path}: {path.stat().st_size} bytes, the manifest says {size} (truncated or replaced)")
     rows = integrity.get("sample_rows")
     if rows is not None and rows_sha256(array, rows) != integrity.get("sample_sha256"):
-        raise DatasetError(f"{path}: sampled rows do not match the recorded hash (corrupted or replaced); "
+        raise CorruptDatasetError(f"{path}: sampled rows do not match the recorded hash (corrupted or replaced); "
                            "rebuild with `paper-repro data`")
     if full:
         h = hashlib.sha256()
         for row in range(len(array)):
             h.update(np.ascontiguousarray(array[row]).tobytes())
         if h.hexdigest() != manifest["array"]["sha256"]:
-            raise DatasetError(f"{path}: values do not match the recorded sha256 (corrupted); rebuild with `paper-repro data`")
+            raise CorruptDatasetError(f"{path}: values do not match the recorded sha256 (corrupted); rebuild with `paper-repro data`")
 
 
 def verify_rows(path: Path, manifest: dict, array: np.ndarray, lo: int, hi: int) -> None:
@@ -198,9 +204,9 @@ def verify_rows(path: Path, manifest: dict, array: np.ndarray, lo: int, hi: int)
     for row in range(lo, hi):
         entry = by_row.get(row)
         if entry is None:
-            raise DatasetError(f"{path}: row {row} belongs to no shape of the manifest (edited or corrupted)")
+            raise CorruptDatasetError(f"{path}: row {row} belongs to no shape of the manifest (edited or corrupted)")
         if hashlib.sha256(np.ascontiguousarray(array[row]).tobytes()).hexdigest() != entry.get("sdf_sha256"):
-            raise DatasetError(f"{path}: row {row} (shape {entry.get('id')!s:.80}) does not match its recorded "
+            raise CorruptDatasetError(f"{path}: row {row} (shape {entry.get('id')!s:.80}) does not match its recorded "
                                "sha256 (edited or corrupted); rebuild with `paper-repro data`")
 
 
@@ -254,7 +260,7 @@ def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, 
     except (ValueError, OSError) as exc:
         if not path.is_file():
             raise DatasetMissingError(f"{path}: missing; rebuild with `paper-repro data`") from None
-        raise DatasetError(f"{path}: not a readable .npy array ({exc}); rebuild with `paper-repro data`") from None
+        raise CorruptDatasetError(f"{path}: not a readable .npy array ({exc}); rebuild with `paper-repro data`") from None
     verify_array(path, manifest, array, full=verify == "full")
     if verify != "sample":
         verify_rows(path, manifest, array, lo, hi)

@@ -18,14 +18,21 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..errors import ReproError, printable
+from ..errors import BadDataError, printable
 from .triangles import _face_cross
 
-__all__ = ["MeshError", "MESH_SUFFIXES", "mesh_format", "validate_mesh", "load_mesh", "Normalization", "normalize_mesh"]
+__all__ = ["MeshError", "MeshNotFoundError", "MESH_SUFFIXES", "mesh_format", "validate_mesh", "load_mesh", "Normalization", "normalize_mesh"]
 
 
-class MeshError(ReproError, ValueError):
-    """A mesh that cannot become a signed distance field; the message names file and reason."""
+class MeshError(BadDataError, ValueError):
+    """A mesh that cannot become a signed distance field; the message names file and reason
+    (exit status 1, bad data)."""
+
+
+class MeshNotFoundError(MeshError, FileNotFoundError):
+    """The mesh file named does not exist (exit status 2, a bad argument)."""
+
+    exit_status = 2
 
 
 #: Largest vertex coordinate accepted: squared distances and doubled areas must stay finite.
@@ -114,7 +121,7 @@ def load_mesh(path: str | os.PathLike, file_type: str | None = None) -> tuple[np
     path = Path(path)
     name = printable(path)  # a name that is not UTF-8 is shown escaped
     if not path.is_file():
-        raise MeshError(f"{name}: no such file")
+        raise MeshNotFoundError(f"{name}: no such file")
     if file_type is None:
         file_type = mesh_format(path)
     if file_type is None:

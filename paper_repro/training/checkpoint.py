@@ -50,13 +50,14 @@ import torch
 from torch import nn
 
 from ..config import ConfigError, Profile, profile_from_dict, profile_to_dict
-from ..errors import ReproError
+from ..errors import BadDataError, ReproError
 from ..io import atomic_path
 from ..models import build_models
 from ..parallel import available_memory
 from ..paths import CHECKPOINT_NAME, WEIGHTS_NAME
 
 __all__ = [
+    "CorruptCheckpointError",
     "CHECKPOINT_FORMAT",
     "WEIGHTS_FORMAT",
     "FORMAT_VERSION",
@@ -120,6 +121,12 @@ class CheckpointError(ReproError, RuntimeError):
 
 class CheckpointNotFoundError(CheckpointError, FileNotFoundError):
     """No checkpoint or weights file where one was named."""
+
+
+class CorruptCheckpointError(CheckpointError, BadDataError):
+    """The file's content is refused: empty, truncated, not a torch archive, foreign objects,
+    an unknown format, missing keys, weights of the wrong shape, dtype or value, or a stored
+    profile that does not load or is too large (exit status 1)."""
 
 
 # --------------------------------------------------------------------------- RNG states
@@ -223,9 +230,9 @@ def _read(path: Path, map_location: Any) -> Any:
     with open(path, "rb") as fh:
         head = fh.read(len(_ZIP_MAGIC))
     if not head:
-        raise CheckpointError(f"{path}: truncated checkpoint (the file is empty)")
+        raise CorruptCheckpointError(f"{path}: truncated checkpoint (the file is empty)")
     if head != _ZIP_MAGIC:
-        raise CheckpointError(
+        raise CorruptCheckpointError(
             f"{path}: foreign file, not a torch.save archive (starts with {head!r}, expected {_ZIP_MAGIC!r})"
         )
     try:
@@ -233,32 +240,32 @@ def _read(path: Path, map_location: Any) -> Any:
     except pickle.UnpicklingError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if "Unsupported" in ln] or [type(exc).__name__]
         first = lines[0].split(" was not an allowed")[0]
-        raise CheckpointError(
+        raise CorruptCheckpointError(
             f"{path}: foreign checkpoint, it holds objects other than tensors and plain containers "
             f"(refused by weights_only loading: {first})"
         ) from None
     except (RuntimeError, EOFError, OSError, zipfile.BadZipFile) as exc:
-        raise CheckpointError(
+        raise CorruptCheckpointError(
             f"{path}: truncated or corrupt checkpoint ({path.stat().st_size} bytes; torch.load: {exc})"
         ) from None
 
 
 def _validate(obj: Any, path: Path, formats: tuple[str, ...], kind: str | None) -> dict[str, Any]:
     if not isinstance(obj, dict):
-        raise CheckpointError(f"{path}: foreign checkpoint, it holds a {type(obj).__name__}, not a dict")
+        raise CorruptCheckpointError(f"{path}: foreign checkpoint, it holds a {type(obj).__name__}, not a dict")
     fmt = obj.get("format")
     if fmt not in formats:
         what = "has no 'format' key" if fmt is None else f"has format {fmt!r}"
         keys = ", ".join(sorted(map(str, obj))[:8])
-        raise CheckpointError(
+        raise CorruptCheckpointError(
             f"{path}: foreign checkpoint, it {what} (expected {' or '.join(map(repr, formats))}; keys: {keys})"
         )
     version = obj.get("format_version")
     if not isinstance(version, int) or version > FORMAT_VERSION:
-        raise CheckpointError(f"{path}: format_version {version!r} is not one this code reads (<= {FORMAT_VERSION})")
+        raise CorruptCheckpointError(f"{path}: format_version {version!r} is not one this code reads (<= {FORMAT_VERSION})")
     missing = [k for k in _REQUIRED[fmt] if k not in obj]
     if missing:
-        raise CheckpointError(f"{path}: incomplete {fmt} file, missing keys {', '.join(missing)}")
+        raise CorruptCheckpointError(f"{path}: incomplete {fmt} file, missing keys {', '.join(missing)}")
     if kind is not None and obj["kind"] != kind:
         raise CheckpointError(f"{path}: wrong kind, it holds a {obj['kind']!r} model but {kind!r} was asked for")
     return obj
@@ -343,13 +350,13 @@ def _check_state(own: Mapping[str, torch.Tensor], state: Mapping[str, torch.Tens
         and not state[k].is_floating_point()
     ]
     if not_float:
-        raise CheckpointError(
+        raise CorruptCheckpointError(
             f"{path}: the {what} weights hold integer tensors where floats are expected: " + ", ".join(not_float[:4])
         )
     non_finite = [k for k, v in state.items()
                   if isinstance(v, torch.Tensor) and v.is_floating_point() and not bool(torch.isfinite(v).all())]
     if non_finite:  # would sample NaN fields, reported downstream as shapes "without surface"
-        raise CheckpointError(
+        raise CorruptCheckpointError(
             f"{path}: the {what} weights hold NaN or infinite values (a diverged run?): " + ", ".join(non_finite[:4])
         )
     if missing or unexpected or shapes:
@@ -360,7 +367,7 @@ def _check_state(own: Mapping[str, torch.Tensor], state: Mapping[str, torch.Tens
             parts.append("missing: " + ", ".join(missing[:4]))
         if unexpected:
             parts.append("unexpected: " + ", ".join(unexpected[:4]))
-        raise CheckpointError(
+        raise CorruptCheckpointError(
             f"{path}: the {what} weights do not fit the model built from its profile; " + "; ".join(parts)
         )
 
@@ -463,13 +470,13 @@ def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torc
     try:
         profile = profile_from_dict(obj["profile"])
     except ConfigError as exc:
-        raise CheckpointError(f"{path}: its profile does not load with this code: {exc}") from None
+        raise CorruptCheckpointError(f"{path}: its profile does not load with this code: {exc}") from None
     try:
         state, averaged = sampling_state(obj, averaged)
     except CheckpointError as exc:
         raise CheckpointError(f"{path}: {exc}") from None
     if not isinstance(state, Mapping) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-        raise CheckpointError(f"{path}: 'generator' is not a state dict of tensors")
+        raise CorruptCheckpointError(f"{path}: 'generator' is not a state dict of tensors")
     state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
     # The stored profile decides what gets built: check its size, names and shapes on the
     # meta device (no memory) before a real tensor is allocated.
@@ -478,7 +485,7 @@ def load_generator(path_or_dir: str | os.PathLike, kind: str, device: str | torc
     need = sum(t.numel() * 4 for t in skeleton.state_dict().values())
     limit = min(MAX_GENERATOR_BYTES, available_memory() or MAX_GENERATOR_BYTES)
     if need > limit:
-        raise CheckpointError(f"{path}: its profile describes a {kind} generator of {need / 2**30:.1f} GiB, more than "
+        raise CorruptCheckpointError(f"{path}: its profile describes a {kind} generator of {need / 2**30:.1f} GiB, more than "
                               f"the {limit / 2**30:.1f} GiB allowed (the paper's LFG is 0.1 GiB): refused before "
                               "allocating it")
     _check_state(skeleton.state_dict(), state, path, "generator")  # names, shapes, dtypes, finiteness

@@ -308,6 +308,7 @@ class Trainer:
         self.instance_noise, self.label_smoothing, self.total_steps = tc.instance_noise, tc.label_smoothing, tc.steps
         self.skip = SkipRule(tc.d_skip_accuracy)
         self.ema = EMA(self.G, tc.ema_decay) if tc.ema_decay > 0 else None
+        self.autocast_dtype = torch.bfloat16 if tc.precision == "bfloat16" else None
         self.step = 0
         self.seconds = 0.0
         if self.ctx.world_size > 1:
@@ -317,9 +318,18 @@ class Trainer:
         else:
             self._g_train, self._d_train = self.G, self.D
 
+    def _forward(self) -> contextlib.AbstractContextManager:
+        """The context of every forward pass: bfloat16 autocast under ``train.precision:
+        bfloat16``, else nothing."""
+        if self.autocast_dtype is None:
+            return contextlib.nullcontext()
+        return torch.autocast(self.ctx.device.type, dtype=self.autocast_dtype)
+
     def _score(self, d: nn.Module, cond: torch.Tensor | None, x: torch.Tensor) -> torch.Tensor:
-        """Discriminator logits of samples ``x``, or of pairs ``(cond, x)`` for the HFG."""
-        return d(x) if cond is None else d(cond, x)
+        """Discriminator logits (float32) of samples ``x``, or of pairs ``(cond, x)`` for the HFG."""
+        with self._forward():
+            logits = d(x) if cond is None else d(cond, x)
+        return logits.float()
 
     def _noisy(self, x: torch.Tensor, sigma: float) -> torch.Tensor:
         """``x`` plus instance noise of standard deviation ``sigma`` (``x`` itself when 0)."""
@@ -349,7 +359,9 @@ class Trainer:
         """
         t0 = time.perf_counter()
         real, cond, z = self._next_batch()
-        fake = self._g_train(z if cond is None else cond)  # (b, 1, R, R, R)
+        with self._forward():
+            fake = self._g_train(z if cond is None else cond)  # (b, 1, R, R, R)
+        fake = fake.float()
         sigma = self.instance_noise * max(0.0, 1.0 - self.step / self.total_steps)
         real_in, fake_in = self._noisy(real, sigma), self._noisy(fake, sigma)
         skip = self.skip.skip_now()

@@ -269,7 +269,9 @@ def _load_dataset(dataset_dir: Path, category: str, resolution: int, truncation:
         fields = load_split(dataset_dir, category, "train", resolution=resolution, truncation=truncation)
         manifest_hash = load_manifest(dataset_dir, category)["manifest_hash"]
     except (FileNotFoundError, ValueError, KeyError) as exc:
-        raise TrainingDataError(f"dataset {dataset_dir}, class {category!r}: {exc}") from None
+        err = TrainingDataError(f"dataset {dataset_dir}, class {category!r}: {exc}")
+        err.exit_status = getattr(exc, "exit_status", err.exit_status)  # a damaged dataset stays bad data
+        raise err from None
     return fields, manifest_hash
 
 
