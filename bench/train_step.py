@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/train_step.py [--profiles smoke,cpu,paper] [--kinds lfg,hfg,voxel]
                                          [--steps 2] [--budget 3] [--paper-batch 2] [--threads 2]
+                                         [--precisions float32,bfloat16]
                                          [--[no-]layers] [--json PATH] [--quick]
 
 For every (profile, model) it reports
@@ -45,6 +46,7 @@ import argparse
 import contextlib
 import copy
 import dataclasses
+import itertools
 import time
 from pathlib import Path
 from typing import Iterator
@@ -101,9 +103,9 @@ def forward_flops(module: nn.Module, *inputs: torch.Tensor) -> int:
     return total
 
 
-def matmul_peak(n: int = 2048, repeats: int = 5) -> float:
-    """GFLOP/s of an ``n x n`` float32 matmul, best of ``repeats``."""
-    a, b = torch.randn(n, n), torch.randn(n, n)
+def matmul_peak(n: int = 2048, repeats: int = 5, dtype: torch.dtype = torch.float32) -> float:
+    """GFLOP/s of an ``n x n`` matmul in ``dtype``, best of ``repeats``."""
+    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
     a @ b
     best = float("inf")
     for _ in range(repeats):
@@ -124,8 +126,13 @@ class ReferenceLoop:
         self.opt_d = torch.optim.Adam(D.parameters(), lr=tc.lr_d, betas=(tc.beta1, tc.beta2))
         self.criterion = nn.BCEWithLogitsLoss()
         self.conditional, self.l1_lambda, self.threshold = conditional, l1_lambda, threshold
+        self.bf16 = tc.precision == "bfloat16"  # the whole step under autocast, as tutorials do
 
     def step(self, real, cond, z):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+            return self._step(real, cond, z)
+
+    def _step(self, real, cond, z):
         G, D, crit = self.G, self.D, self.criterion
         # (1) discriminator: real, then detached fake, each with its own backward
         self.D.zero_grad()
@@ -272,6 +279,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--budget", type=float, default=3.0, help="seconds per loop that cheap steps repeat for")
     parser.add_argument("--paper-batch", type=int, default=2)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--precisions", default="float32",
+                        help="comma-separated train.precision values to time (float32, bfloat16); the "
+                             "reference loop runs under the same autocast")
     parser.add_argument("--layers", action=argparse.BooleanOptionalAction, default=None,
                         help="the per-layer table of the paper LFG (default: when paper is among --profiles)")
     parser.add_argument("--json", type=Path, default=None)
@@ -280,11 +290,14 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(args.threads)
     t_start = time.perf_counter()
     peak = matmul_peak()
+    precisions = args.precisions.split(",")
+    bf16_peak = matmul_peak(dtype=torch.bfloat16) if "bfloat16" in precisions else None
     print(f"torch {torch.__version__}, {machine()}, {args.threads} threads; "
-          f"float32 matmul 2048^2: {peak:.1f} GFLOP/s\n")
-    print("| profile | model | batch | GFLOP/step | D | ours s | ref s | ref/ours | ref/ours CPU time "
-          "| ours GFLOP/s | % peak |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          f"float32 matmul 2048^2: {peak:.1f} GFLOP/s"
+          + (f"; bfloat16: {bf16_peak:.1f} GFLOP/s" if bf16_peak else "") + "\n")
+    print("| profile | model | precision | batch | GFLOP/step | D | ours s | ref s | ref/ours | ref/ours CPU time "
+          "| ours GFLOP/s | % float32 peak |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     results = []
     for pname in args.profiles.split(","):
         profile = load_profile(pname)
@@ -294,17 +307,18 @@ def main(argv: list[str] | None = None) -> None:
                                                                              batch_size=args.paper_batch))
         else:
             modes = (True, False)
-        for kind in args.kinds.split(","):
-            for d_trained in modes:
-                r = measure(kind, profile, args.steps, d_trained, args.budget)
-                gfs = r["flops"] / r["ours"] / 1e9
-                row = {"profile": pname, "kind": kind, "batch": profile.train.batch_size, "d_trained": d_trained,
-                       **r, "gflops_ours": gfs, "gflops_ref": r["flops"] / r["ref"] / 1e9, "peak": peak}
-                results.append(row)
-                print(f"| {pname} | {kind} | {row['batch']} | {r['flops'] / 1e9:.2f} | "
-                      f"{'on' if d_trained else 'skip'} | {r['ours']:.3f} | {r['ref']:.3f} | "
-                      f"{r['ref'] / r['ours']:.2f} | {r['ref_cpu'] / r['ours_cpu']:.2f} | {gfs:.1f} | "
-                      f"{100 * gfs / peak:.0f} |", flush=True)
+        for kind, precision, d_trained in itertools.product(args.kinds.split(","), precisions, modes):
+            at = dataclasses.replace(profile, train=dataclasses.replace(profile.train, precision=precision))
+            r = measure(kind, at, args.steps, d_trained, args.budget)
+            gfs = r["flops"] / r["ours"] / 1e9
+            row = {"profile": pname, "kind": kind, "precision": precision, "batch": profile.train.batch_size,
+                   "d_trained": d_trained, **r, "gflops_ours": gfs, "gflops_ref": r["flops"] / r["ref"] / 1e9,
+                   "peak": peak, "peak_bfloat16": bf16_peak}
+            results.append(row)
+            print(f"| {pname} | {kind} | {precision} | {row['batch']} | {r['flops'] / 1e9:.2f} | "
+                  f"{'on' if d_trained else 'skip'} | {r['ours']:.3f} | {r['ref']:.3f} | "
+                  f"{r['ref'] / r['ours']:.2f} | {r['ref_cpu'] / r['ours_cpu']:.2f} | {gfs:.1f} | "
+                  f"{100 * gfs / peak:.0f} |", flush=True)
     if "lfg" in args.kinds.split(",") and (args.layers or (args.layers is None and "paper" in args.profiles.split(","))):
         print(f"\nPaper LFG forward passes, batch {args.paper_batch}, per layer:\n")
         print("| layer | output | ms | GFLOP/s |")

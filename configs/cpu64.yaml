@@ -1,16 +1,17 @@
 # The paper's grid on this 2-core CPU: 64^3 fields, the paper's box low-pass |k_i| <= 8,
 # kernel 5, z in U[-1, 1]^200; networks narrower than the paper's (LFG 128-64-32-16 instead of
 # 512-256-128-64), same depth per octave. Widths timed with bench/train_step.py (issue 21:
-# LFG step ~2.2x, HFG ~4.9x the 32^3 cpu profile's). Lengths, part floor, truncation and
-# weight averaging are chosen by equal-budget comparisons (docs/data.md, "Choosing the 64^3
-# profile"); values marked "provisional" are still being measured. Not yet the default: its
+# LFG step ~2.2x, HFG ~4.9x the 32^3 cpu profile's). Lengths, part floor,
+# weight averaging, truncation and precision are chosen by equal-budget comparisons (docs/data.md,
+# "Choosing the 64^3 profile"). Not yet the default: its
 # nine models are still to be trained.
 data:
   resolution: 64
   # >= 100 held-out test shapes per class (split 0.8 / 0.1 / 0.1).
   count: 1200
-  # provisional: 2 voxels of 64^3 (0.03125); compared with 4 voxels.
-  truncation: 0.03125
+  # 4 voxels of 64^3 (the 32^3 cpu profile's physical truncation): ahead of 2 voxels in
+  # equal-budget chair LFG runs (docs/data.md, "Choosing the 64^3 profile").
+  truncation: 0.0625
   # exact within 8 voxels of 64^3, +-0.125 beyond (the scaled fields are the same for every
   # truncation <= the band): several times faster builds.
   sdf_band: 0.125
@@ -42,6 +43,10 @@ train:
   # Sample with a weight average of the generator; the raw one is measured beside it
   # (quality.csv and quality_ema.csv). Not in the paper (docs/differences.md).
   ema_decay: 0.999
+  # bfloat16 mixed precision (autocast; weights, optimiser and losses float32): the same
+  # quality as float32 in an equal-step chair LFG comparison at about half the step time
+  # on this CPU (AVX512-BF16). Not in the paper (docs/differences.md).
+  precision: bfloat16
 render:
   # as the cpu profile: 512 px a shape.
   size: 512
