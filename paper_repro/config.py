@@ -42,6 +42,7 @@ __all__ = [
     "Profile",
     "ConfigError",
     "PROFILES",
+    "SDF_MODES",
     "load_profile",
     "override_profile",
     "require_profile",
@@ -139,6 +140,15 @@ class DataConfig:
     min_part_voxels : procedural source: thin parts (legs, slats, posts) are at least this
         many voxels of the ``resolution^3`` grid thick (:mod:`paper_repro.data.procedural`);
         another value is another dataset (folder ``r<R>-parts<v>``).
+    sdf_mode : what the stored distance measures (:data:`SDF_MODES`, the modes of
+        :func:`~paper_repro.geometry.mesh_to_sdf`). ``"boundary"`` (default, the paper's Eq. 1):
+        the exact distance to the boundary of the winding-number solid, ignoring faces that
+        enclose nothing (inside overlapping CAD pieces, the stretch of an open sheet with no
+        inside on either side). ``"faces"``: the plain distance to every face with the same
+        winding-number sign: on watertight meshes without hidden faces the same field, on open
+        meshes and soups too small near hidden faces (not a distance to any solid's boundary),
+        but in bounded time, much faster on CAD soups. Another mode is another dataset
+        (folder ``r<R>-faces``); the default keeps the identity datasets had before the setting.
     """
 
     source: str = "procedural"
@@ -150,6 +160,12 @@ class DataConfig:
     split: tuple[float, float, float] = (0.8, 0.1, 0.1)
     seed: int = 0
     min_part_voxels: float = 2.0
+    sdf_mode: str = "boundary"
+
+
+#: ``data.sdf_mode`` values: the keys of :data:`paper_repro.geometry.SDF_MODES` (spelled here, since
+#: the configuration does not import the geometry; a test checks that both agree).
+SDF_MODES = ("boundary", "faces")
 
 
 @dataclass(frozen=True)
@@ -332,6 +348,9 @@ class Profile:
         if self.data.source not in ("procedural", "shapenet", "meshes"):
             raise ConfigError(f"profile {self.name!r}: unknown data.source {self.data.source!r} "
                               "(known: procedural, shapenet, meshes)")
+        if self.data.sdf_mode not in SDF_MODES:
+            raise ConfigError(f"profile {self.name!r}: unknown data.sdf_mode {shorten(repr(self.data.sdf_mode), 80)} "
+                              f"(known: {', '.join(SDF_MODES)})")
         if self.train.precision not in TRAIN_PRECISIONS:
             raise ConfigError(f"profile {self.name!r}: unknown train.precision {self.train.precision!r} "
                               f"(known: {', '.join(TRAIN_PRECISIONS)})")

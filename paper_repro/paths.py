@@ -171,14 +171,16 @@ def samples_dir(profile: str, category: str, representation: str) -> Path:
 
 
 def dataset_dir(source: str, resolution: int, root: Path | None = None, band: float | None = None,
-                part_voxels: float | None = None) -> Path:
+                part_voxels: float | None = None, sdf_mode: str | None = None) -> Path:
     """Folder of one built dataset, e.g. ``data/procedural/r64``, or ``r64-band0.125`` for a
     field stored exact within a band (:attr:`~paper_repro.config.DataConfig.sdf_band`),
     ``r64-parts4`` for procedural thin parts of 4 voxels (``part_voxels``; None: the
-    default floor, :attr:`~paper_repro.config.DataConfig.min_part_voxels`); one sub-folder
-    per class."""
+    default floor, :attr:`~paper_repro.config.DataConfig.min_part_voxels`), ``r64-faces``
+    for the distance to every face (``sdf_mode``; None: the default mode,
+    :attr:`~paper_repro.config.DataConfig.sdf_mode`); one sub-folder per class."""
     name = f"r{int(resolution)}" + ("" if band is None else f"-band{float(band):g}")
     name += "" if part_voxels is None else f"-parts{float(part_voxels):g}"
+    name += "" if sdf_mode is None else f"-{sdf_mode}"
     return (Path(root) if root is not None else data_dir()) / source / name
 
 

@@ -8,6 +8,7 @@ at the profile's resolution and count) and says so. Examples::
     paper-repro data --source shapenet --shapenet-root ~/ShapeNetCore.v2 --resolution 64
     paper-repro data --source meshes --meshes ~/my_chairs --category my_chairs --resolution 32
     paper-repro data --profile cpu --set data.count=64   # any profile setting, changed once
+    paper-repro data --source meshes --meshes ~/cad_parts --class parts --sdf-mode faces   # CAD soups, faster
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..config import SDF_MODES, DataConfig
 from .args import add_profile_arguments, category_list, category_name, resolve_profile
 
 HELP = "build an SDF dataset from procedural shapes, ShapeNet or a folder of your own meshes"
@@ -56,6 +58,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--part-voxels", type=float, default=None,
                         help="procedural: thinnest part in voxels of the grid (default: the profile's "
                              "data.min_part_voxels)")
+    parser.add_argument("--sdf-mode", choices=SDF_MODES, default=None,
+                        help="boundary: Eq. 1, distance to the solid's boundary; faces: distance to every face with "
+                             "the winding-number sign (approximate on open meshes and soups, faster on CAD soups; "
+                             "folder r<R>-faces) (default: the profile's data.sdf_mode, boundary)")
     parser.add_argument("--max-seconds", type=float, default=None,
                         help="SDF seconds per shape; a shape past it is reported as too slow and left for a rerun")
     parser.add_argument("--overwrite", action="store_true",
@@ -88,11 +94,13 @@ def run(args: argparse.Namespace) -> int:
     band = None if args.exact else data.sdf_band if args.band is None else args.band
     count = args.count if args.count is not None else (data.count if source == "procedural" else None)
     parts = data.min_part_voxels if args.part_voxels is None else args.part_voxels
-    out = args.out or dataset_folder(source, resolution, band=band, part_voxels=parts)
+    mode = data.sdf_mode if args.sdf_mode is None else args.sdf_mode
+    out = args.out or dataset_folder(source, resolution, band=band, part_voxels=parts, sdf_mode=mode)
     root = args.meshes if source == "meshes" else (args.shapenet_root or paths.shapenet_root())
     if args.profile is None and args.resolution is None:
         print(f"paper-repro data: building the {profile_name} profile's dataset ({source}, {resolution}^3"
               + (f", exact within {band}" if band is not None else "")
+              + (f", sdf mode {mode}" if mode != DataConfig.sdf_mode else "")
               + (f", {count} shapes per class" if count else "") + f") into {out}", file=sys.stderr)
     report = build_dataset(
         source, classes, resolution, count, out, workers=args.workers, shard=args.shard,
@@ -100,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
         padding=data.padding if args.padding is None else args.padding,
         root=root, split=data.split, band=band, overwrite=args.overwrite,
         progress=not args.no_progress, part_voxels=parts, max_seconds=args.max_seconds,
+        sdf_mode=mode,
     )
     for c in report.classes.values():
         state = "merged" if c.merged else f"{c.pending} shapes pending (other shards or a rerun)"

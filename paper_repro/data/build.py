@@ -28,7 +28,7 @@ One writer at a time per class folder (a lock file naming its PID; a stale lock 
 Identity
 --------
 A shape's key is what its field *is* a function of: source, class, resolution, padding, the
-band if any (``sdf_band``),
+band if any (``sdf_band``), the mode if not the default (``sdf_mode``),
 :data:`paper_repro.geometry.SDF_ALGORITHM_VERSION` (the mesh -> field computation), and the input itself: the procedural
 ``(seed, GENERATOR_VERSION)``, or the SHA-256 of a mesh file's bytes (an edited mesh is
 rebuilt; a moved one with the same bytes and id is not). Never the text of the source code:
@@ -44,7 +44,9 @@ Stored values
 ``data.truncation``: one dataset serves every scaling. A banded dataset (``band=b``,
 ``data.sdf_band``, folder ``r<R>-band<b>``) stores the exact field where ``|sdf| < b`` and
 ``+-b`` beyond: the same scaled fields for every ``truncation <= b``, and training refuses
-a larger truncation on it.
+a larger truncation on it. ``sdf_mode="faces"`` (``data.sdf_mode``, folder ``r<R>-faces``)
+stores the distance to every face instead of to the solid's boundary
+(:attr:`~paper_repro.config.DataConfig.sdf_mode`).
 
 Faults
 ------
@@ -193,6 +195,7 @@ def _build_one(task: ShapeTask) -> dict:
         record.update(info, n_vertices=int(len(vertices)), n_faces=int(len(faces)))
         normalized, norm = geometry.normalize_mesh(vertices, padding=task.padding)
         sdf = np.asarray(geometry.mesh_to_sdf(normalized, faces, task.resolution, band=task.band,
+                                              clip_hidden=geometry.SDF_MODES[task.sdf_mode],
                                               budget=geometry.Budget(task.max_seconds)), dtype=np.float32)
         r = task.resolution
         if sdf.shape != (r, r, r):
@@ -384,6 +387,7 @@ def build_dataset(
     progress: bool = True,
     part_voxels: float = procedural.MIN_PART_VOXELS,
     max_seconds: float | None = None,
+    sdf_mode: str = DataConfig.sdf_mode,
 ) -> BuildReport:
     """Build (or resume, or complete) the SDF dataset of ``categories`` under ``out_dir``.
 
@@ -414,6 +418,9 @@ def build_dataset(
     max_seconds : SDF seconds per shape; a shape past it stops, is reported as too slow (with
         the stage) and counted as failed, not skipped: nothing is recorded, so a rerun with a
         larger budget builds it. Not part of the key.
+    sdf_mode : ``"boundary"`` (default, Eq. 1) or ``"faces"`` (the distance to every face, in
+        bounded time): :attr:`~paper_repro.config.DataConfig.sdf_mode`. Part of the key when
+        not the default: another mode is another dataset.
 
     Returns
     -------
@@ -434,6 +441,8 @@ def build_dataset(
         raise DatasetError(f"--band must be a positive distance in unit-cube units, got {band}")
     if not (np.isfinite(part_voxels) and 0 < part_voxels <= 16):
         raise DatasetError(f"--part-voxels must be in (0, 16], got {part_voxels}")
+    if sdf_mode not in geometry.SDF_MODES:
+        raise DatasetError(f"--sdf-mode must be one of {', '.join(geometry.SDF_MODES)}, got {sdf_mode!r}")
     shard_i, shard_n = parse_shard(shard)
     out_dir = check_writable(Path(out_dir), what="dataset folder")
     if source != "procedural" and root is None:
@@ -442,7 +451,7 @@ def build_dataset(
     if max_seconds is not None and not max_seconds > 0:
         raise DatasetError(f"--max-seconds must be positive, got {max_seconds}")
     plans = [plan_class(source, c, resolution, count, out_dir, seed, padding, split, root, band, part_voxels,
-                        max_seconds)
+                        max_seconds, sdf_mode)
              for c in categories]
     with contextlib.ExitStack() as locks:
         for plan in plans:
@@ -543,11 +552,12 @@ def ensure_dataset(profile: Profile, categories: Sequence[str] | None = None, ro
                    workers: int | None = None, progress: bool = True) -> Path:
     """The dataset folder a profile trains on, built first if needed.
 
-    Procedural and ShapeNet classes are built into :func:`paper_repro.paths.dataset_dir`
-    with ``profile.data``'s source, resolution, count, padding, seed and split (a no-op when
-    already merged with the same parameters; a partial build resumes). A class of your own
-    (``paper-repro data --source meshes``) is never built here: it is looked up, already
-    built, under ``dataset_dir("meshes", R)``.
+    Procedural and ShapeNet classes are built into :func:`~paper_repro.data.plan.dataset_folder`
+    with ``profile.data``'s source, resolution, count, padding, seed, split, band, part floor
+    and SDF mode (a no-op when already merged with the same parameters; a partial build
+    resumes). A class of your own (``paper-repro data --source meshes``) is never built here:
+    it is looked up, already built, under ``dataset_folder("meshes", R, ...)`` (``r<R>``, or
+    e.g. ``r<R>-faces`` for ``data.sdf_mode: faces``).
 
     Returns
     -------
@@ -563,28 +573,32 @@ def ensure_dataset(profile: Profile, categories: Sequence[str] | None = None, ro
     buildable = procedural.GENERATORS if data.source == "procedural" else shapenet.SYNSETS
     own = [c for c in categories if data.source == "meshes" or c not in buildable]
     if own:
-        out = paths.dataset_dir("meshes", data.resolution, root, data.sdf_band)
+        out = dataset_folder("meshes", data.resolution, root, data.sdf_band, sdf_mode=data.sdf_mode)
         if len(own) != len(categories):
             raise DatasetError(f"classes {own} are your own (source 'meshes') and {sorted(set(categories) - set(own))} "
                                f"are {data.source}: use them one source at a time")
         for c in own:
             if not (out / c / paths.MANIFEST_NAME).is_file():
+                mode = "" if data.sdf_mode == DataConfig.sdf_mode else f" --sdf-mode {data.sdf_mode}"
                 raise DatasetError(f"class {c!r} has no {data.source} source and no dataset at {out / c}: build it with "
-                                   f"`paper-repro data --source meshes --meshes DIR --class {c} --resolution {data.resolution}`")
+                                   f"`paper-repro data --source meshes --meshes DIR --class {c} "
+                                   f"--resolution {data.resolution}{mode}`")
             load_split(out, c, "all", resolution=data.resolution)  # checks manifest, array, resolution
         return out
-    out = dataset_folder(data.source, data.resolution, root, data.sdf_band, data.min_part_voxels)
+    out = dataset_folder(data.source, data.resolution, root, data.sdf_band, data.min_part_voxels, data.sdf_mode)
     is_shapenet = data.source == "shapenet"
     count, source_root = (None, paths.shapenet_root()) if is_shapenet else (data.count, None)
     # Already built: no lock needed to read it (a merge replaces files atomically), so runs
     # started together on one dataset do not refuse each other.
     if all(_is_complete(plan_class(data.source, c, data.resolution, count, out, data.seed, data.padding, data.split,
-                                   source_root, data.sdf_band, data.min_part_voxels)) for c in categories):
+                                   source_root, data.sdf_band, data.min_part_voxels, sdf_mode=data.sdf_mode))
+           for c in categories):
         return out
     report = build_dataset(
         data.source, categories, data.resolution, count, out,
         workers=workers, seed=data.seed, padding=data.padding, split=data.split,
         band=data.sdf_band, root=source_root, progress=progress, part_voxels=data.min_part_voxels,
+        sdf_mode=data.sdf_mode,
     )
     empty = [c for c, r in report.classes.items() if not r.merged or r.ok == 0]
     if empty:

@@ -100,6 +100,7 @@ class ShapeTask:
     file_type: str | None = None  # file sources: format told from the content
     band: float | None = None  # mesh_to_sdf's band (None: exact everywhere)
     part_voxels: float = procedural.MIN_PART_VOXELS  # procedural: thinnest part, voxels of the grid
+    sdf_mode: str = DataConfig.sdf_mode  # what the distance measures (a key of geometry.SDF_MODES)
     max_seconds: float | None = None  # time budget of the SDF (not part of the key: values are the same)
 
     @property
@@ -171,15 +172,17 @@ def _file_items(source: str, category: str, root: Path, count: int | None) -> li
 
 
 def dataset_folder(source: str, resolution: int, root: Path | None = None, band: float | None = None,
-                   part_voxels: float = procedural.MIN_PART_VOXELS) -> Path:
+                   part_voxels: float = procedural.MIN_PART_VOXELS, sdf_mode: str = DataConfig.sdf_mode) -> Path:
     """:func:`paths.dataset_dir` of a build: the part floor names the folder only for a
-    procedural source at a floor other than the default (the key's rule, :func:`plan_class`)."""
+    procedural source at a floor other than the default, the SDF mode only when it is not
+    the default (the key's rules, :func:`plan_class`)."""
     named = source == "procedural" and float(part_voxels) != procedural.MIN_PART_VOXELS
-    return paths.dataset_dir(source, resolution, root, band, float(part_voxels) if named else None)
+    return paths.dataset_dir(source, resolution, root, band, float(part_voxels) if named else None,
+                             None if sdf_mode == DataConfig.sdf_mode else sdf_mode)
 
 
 def plan_class(source, category, resolution, count, out_dir, seed, padding, split, root, band=None,
-               part_voxels=procedural.MIN_PART_VOXELS, max_seconds=None) -> ClassPlan:
+               part_voxels=procedural.MIN_PART_VOXELS, max_seconds=None, sdf_mode=DataConfig.sdf_mode) -> ClassPlan:
     class_dir = Path(out_dir) / category
     key = {"source": source, "category": category, "resolution": int(resolution), "padding": float(padding),
            "sdf_version": geometry.SDF_ALGORITHM_VERSION}
@@ -187,6 +190,10 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
     # exact datasets keep the identity they had before bands existed.
     banded = {} if band is None else {"sdf_band": float(band)}
     key.update(banded)
+    # Another mode is another field; absent at the default, so datasets built before the mode
+    # was a setting keep their identity.
+    if sdf_mode != DataConfig.sdf_mode:
+        key["sdf_mode"] = str(sdf_mode)
     identity: dict[str, Any] = {"sdf_version": geometry.SDF_ALGORITHM_VERSION}
     provenance: dict[str, Any] = {"git_revision": git_revision()}
     if source == "procedural":
@@ -210,7 +217,7 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
               padding=float(padding), split=assign_split(category, sid, seed, split),
               key=dict(key, id=sid, path=rel, **({"content_sha256": h} if p is not None else {})),
               class_dir=str(class_dir), path=p, rel_path=rel, file_type=fmt, band=banded.get("sdf_band"),
-              part_voxels=float(part_voxels), max_seconds=max_seconds)
+              part_voxels=float(part_voxels), max_seconds=max_seconds, sdf_mode=str(sdf_mode))
         for (i, sid, p, rel, fmt), h in zip(items, hashes)
     ]
     build = {
@@ -225,14 +232,16 @@ def plan_class(source, category, resolution, count, out_dir, seed, padding, spli
         "ids_sha256": canonical_hash([t.shape_id for t in tasks]),
         **banded,
         **({"min_part_voxels": key["min_part_voxels"]} if "min_part_voxels" in key else {}),
+        **({"sdf_mode": key["sdf_mode"]} if "sdf_mode" in key else {}),
     }
     return ClassPlan(category, class_dir, tasks, build, identity, provenance)
 
 
 #: Build parameters that define a dataset folder: another value there is another dataset.
-_DEFINING = ("source", "category", "resolution", "padding", "seed", "split_fractions", "sdf_band", "min_part_voxels")
+_DEFINING = ("source", "category", "resolution", "padding", "seed", "split_fractions", "sdf_band", "min_part_voxels",
+             "sdf_mode")
 #: Defining parameters that are absent at their default (an absent one still differs from a value).
-_ABSENT_AT_DEFAULT = ("sdf_band", "min_part_voxels")
+_ABSENT_AT_DEFAULT = ("sdf_band", "min_part_voxels", "sdf_mode")
 
 
 def _existing_build(class_dir: Path) -> dict | None:
@@ -245,7 +254,8 @@ def _existing_build(class_dir: Path) -> dict | None:
         key = (read_json(record_path) or {}).get("key") or {}
         return {"source": key.get("source"), "category": key.get("category"), "resolution": key.get("resolution"),
                 "padding": key.get("padding"), "seed": key.get("seed", None), "split_fractions": None,
-                "sdf_band": key.get("sdf_band"), "min_part_voxels": key.get("min_part_voxels")}
+                "sdf_band": key.get("sdf_band"), "min_part_voxels": key.get("min_part_voxels"),
+                "sdf_mode": key.get("sdf_mode")}
     return None
 
 

@@ -24,7 +24,8 @@ class SdfTooSlow(ReproError):
 
     def __init__(self, stage: str, seconds: float, max_seconds: float):
         super().__init__(f"too slow: past the budget of {max_seconds:g} s after {seconds:.1f} s, in stage "
-                         f"'{stage}' (rebuild with a larger --max-seconds; paper-repro sdf also has --sdf-mode faces)")
+                         f"'{stage}' (rebuild with a larger --max-seconds, or with --sdf-mode faces: paper-repro sdf "
+                         "and paper-repro data)")
         self.stage, self.seconds, self.max_seconds = stage, seconds, max_seconds
 
 

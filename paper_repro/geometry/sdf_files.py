@@ -48,7 +48,8 @@ class SdfTooSlowRecord:
 
     def __str__(self) -> str:
         return (f"{self.source}: too slow: past {self.max_seconds:g} s (stopped after {self.seconds:.1f} s in stage "
-                f"'{self.stage}'); rebuild with a larger --max-seconds or --sdf-mode faces")
+                f"'{self.stage}'); rebuild with a larger --max-seconds or --sdf-mode faces (paper-repro sdf and "
+                "paper-repro data)")
 
 
 @dataclass(frozen=True)
