@@ -35,6 +35,9 @@ from paper_repro.training import (
 )
 
 SHIPPED = [(category, kind) for category in CATEGORIES for kind in KINDS]
+#: Every shipped model, by profile: all nine of ``cpu``; of ``cpu64`` the ones trained so far
+#: (README, "Profiles").
+SHIPPED_BY_PROFILE = [("cpu", c, k) for c, k in SHIPPED] + [("cpu64", "chair", k) for k in KINDS]
 
 
 def config_header(path) -> dict[str, str]:
@@ -49,14 +52,14 @@ def log_steps(path) -> list[int]:
 
 
 # --------------------------------------------------------------------------- shipped checkpoints
-@pytest.mark.parametrize("category, kind", SHIPPED)
-def test_shipped_generator_loads_weights_only_with_its_provenance(category, kind):
-    folder = pretrained.shipped_dir("cpu", category, kind)
-    assert folder == checkpoint_dir("cpu", category, kind)
+@pytest.mark.parametrize("name, category, kind", SHIPPED_BY_PROFILE)
+def test_shipped_generator_loads_weights_only_with_its_provenance(name, category, kind):
+    folder = pretrained.shipped_dir(name, category, kind)
+    assert folder == checkpoint_dir(name, category, kind)
     assert not (folder / CHECKPOINT_NAME).exists(), "only inference weights are shipped"
     raw = torch.load(folder / WEIGHTS_NAME, weights_only=True)
     assert raw["format"] == WEIGHTS_FORMAT and raw["format_version"] == FORMAT_VERSION
-    assert raw["kind"] == kind and raw["category"] == category and raw["profile"]["name"] == "cpu"
+    assert raw["kind"] == kind and raw["category"] == category and raw["profile"]["name"] == name
     assert {v.dtype for v in raw["generator"].values() if v.is_floating_point()} == {torch.float16}
     # The files shipped beside it describe the same run: profile, dataset, length.
     profile = load_profile(folder / CONFIG_NAME)
@@ -70,7 +73,7 @@ def test_shipped_generator_loads_weights_only_with_its_provenance(category, kind
     # The length is the one command.txt states (``--steps N``, else the profile's).
     command = (folder / "command.txt").read_text().splitlines()[0]
     stated = re.search(r"--steps (\d+)", command)
-    assert raw["step"] == (int(stated.group(1)) if stated else load_profile("cpu").train.steps)
+    assert raw["step"] == (int(stated.group(1)) if stated else load_profile(name).train.steps)
 
 
 @pytest.mark.parametrize("kind", KINDS)
