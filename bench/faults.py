@@ -11,9 +11,10 @@ from the start for the hostile files):
 - Ctrl-C (SIGINT to the process group, twice: an impatient user) of ``data`` with two
   workers: exit 130, no traceback, no worker left, no temporary file, a rerun resumes to
   identical bytes;
-- Ctrl-C of ``data --source meshes`` and of ``sdf -j 2`` while a worker is inside one long
-  mesh (a large sphere at a high resolution, tens of seconds alone): both must stop within
-  a few seconds, not when the mesh is done;
+- Ctrl-C of ``data --source meshes`` and of ``sdf``, with two workers and with one
+  (``--workers 1``, ``-j 1``: the mesh runs in one worker process), while a worker is inside
+  one long mesh (a large sphere at a high resolution, tens of seconds alone): all must stop
+  within a few seconds, not when the mesh is done;
 - a full disk, here a file-size limit (``ulimit -f``, the writes fail with EFBIG exactly as
   with ENOSPC): exit 1, nothing recorded as bad input, a rerun without the limit completes;
 - a mesh folder holding a FIFO and a link to ``/dev/zero``: the build finishes (it used to
@@ -185,36 +186,41 @@ def main() -> int:
               seconds, f"exit {proc.returncode}, workers left {len(left)}, temp files {temps}, traceback "
               f"{'Traceback' in err}; rerun exit {rerun.returncode}, identical bytes: {same}")
 
-        # Ctrl-C while a worker is inside one long mesh: data --source meshes, and sdf -j 2
+        # Ctrl-C while a worker is inside one long mesh (the first in name order): data --source
+        # meshes and sdf, with two workers and with one
         folder = long_mesh_folder(tmp / "long", long_sub)
-        for case, argv, out in (
+        meshes = sorted(map(str, folder.iterdir()))
+        for case, argv, out, n in (
             ("Ctrl-C data, long mesh", ["data", "--source", "meshes", "--meshes", str(folder), "--class", "long",
                                         "--resolution", str(long_res), "--workers", "2", "--no-progress", "--out"],
-             tmp / "long-ds"),
-            ("Ctrl-C sdf -j 2, long mesh", ["sdf", *sorted(map(str, folder.iterdir())), "-r", str(long_res), "-j", "2",
-                                            "-q", "-o"], tmp / "long-sdf"),
+             tmp / "long-ds", 2),
+            ("Ctrl-C sdf -j 2, long mesh", ["sdf", *meshes, "-r", str(long_res), "-j", "2", "-q", "-o"],
+             tmp / "long-sdf", 2),
+            ("Ctrl-C data --workers 1, long mesh", ["data", "--source", "meshes", "--meshes", str(folder), "--class",
+                                                    "long", "--resolution", str(long_res), "--workers", "1",
+                                                    "--no-progress", "--out"], tmp / "long-ds1", 1),
+            ("Ctrl-C sdf -j 1, long mesh", ["sdf", *meshes, "-r", str(long_res), "-j", "1", "-q", "-o"],
+             tmp / "long-sdf1", 1),
         ):
             cmd = [sys.executable, "-m", "paper_repro", *argv, str(out)]
             begun = time.monotonic()
             proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                     start_new_session=True)
-            wait_until(proc, lambda: len(workers_of(proc.pid)) >= 2)
-            time.sleep(3.0)  # both workers busy: one inside the long mesh
+            wait_until(proc, lambda: len(workers_of(proc.pid)) >= n)
+            time.sleep(3.0)  # every worker busy: one inside the long mesh
             workers = workers_of(proc.pid)
             running = time.monotonic() - begun
             seconds, err = interrupt(proc)
             left = reap(workers)
             temps = sorted(str(p.relative_to(out)) for p in out.rglob("*.tmp")) if out.exists() else []
-            rerun_note = ""
-            if case.startswith("Ctrl-C data"):
-                rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=3600) if not args.quick else None
-                rerun_note = "" if rerun is None else f"; rerun exit {rerun.returncode}"
-                passed_rerun = rerun is None or rerun.returncode == 0
-            else:
-                passed_rerun = True
-            check(case, proc.returncode == 130 and not left and "Traceback" not in err and not temps and passed_rerun,
+            rerun_note, passed_rerun = "", True
+            if case == "Ctrl-C data, long mesh" and not args.quick:  # one rerun shows the resume
+                rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
+                rerun_note, passed_rerun = f"; rerun exit {rerun.returncode}", rerun.returncode == 0
+            check(case, proc.returncode == 130 and len(workers) == n and not left and "Traceback" not in err
+                  and not temps and passed_rerun,
                   seconds, f"interrupted {running:.1f} s after the start ({long_res}^3, {20 * 4**long_sub} faces); "
-                  f"exit {proc.returncode}, workers left {len(left)}, temp files {temps}, traceback "
+                  f"exit {proc.returncode}, {len(workers)} workers, left {len(left)}, temp files {temps}, traceback "
                   f"{'Traceback' in err}{rerun_note}")
 
         # a full disk (file-size limit: writes fail with EFBIG)

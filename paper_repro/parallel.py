@@ -15,6 +15,14 @@ twenty minutes. A second Ctrl-C meanwhile is ignored, not a traceback. What a ki
 was writing is a temporary file (:mod:`paper_repro.io`), never read; its job has no record,
 so a rerun builds it. (``ProcessPoolExecutor``'s own ``with`` block would wait for the running
 jobs instead, and ``shutdown(cancel_futures=True)`` does not stop them.)
+
+:func:`run_jobs` is the one place that decides where the jobs run: in this process for one
+worker or one job (what a library caller gets by default: no process is spawned behind its
+back), or in a :func:`job_pool`. The commands (``paper-repro data``, ``paper-repro sdf``) ask
+for ``isolate=True``: even one job then runs in a worker of a one-process pool, so Ctrl-C
+stops ``--workers 1`` / ``-j 1`` as fast as a parallel run, instead of when the current
+libigl or numpy call returns (minutes, on a big mesh). The pool is created once per call
+(the spawn costs one interpreter start and one import of the job's module).
 """
 
 from __future__ import annotations
@@ -25,11 +33,12 @@ import os
 import signal
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
-from typing import Iterator
+from typing import Any, Callable, Iterable, Iterator
 
-__all__ = ["TERMINATE_GRACE", "worker_pool", "job_pool", "stop_pool", "default_workers", "available_memory"]
+__all__ = ["TERMINATE_GRACE", "worker_pool", "job_pool", "run_jobs", "stop_pool", "default_workers",
+           "available_memory"]
 
 #: Seconds a terminated worker gets to exit before it is killed.
 TERMINATE_GRACE = 0.5
@@ -127,3 +136,36 @@ def job_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
         stop_pool(pool)
         raise
     pool.shutdown(wait=True)
+
+
+def run_jobs(fn: Callable[..., Any], jobs: Iterable[tuple], workers: int, note: Callable[[Any], None], *,
+             isolate: bool = False) -> None:
+    """Call ``fn(*job)`` for each of ``jobs``, ``workers`` at a time, and ``note`` each result
+    in this process as it comes (in the order the jobs finish).
+
+    Parameters
+    ----------
+    fn : a module-level function (it is pickled to the workers), with picklable arguments and result.
+    jobs : the argument tuples.
+    workers : processes at most (never more than there are jobs).
+    note : called with each result, in this process.
+    isolate : run the jobs in worker processes even for ``workers=1`` or a single job (what the
+        commands do, so that Ctrl-C stops within a second even inside one long job); False
+        (default): one worker or one job runs in this process, spawning nothing.
+
+    Raises
+    ------
+    Whatever ``fn`` or ``note`` raises, after the workers are ended (see :func:`job_pool`);
+    ``concurrent.futures.process.BrokenProcessPool`` when a worker died (killed, out of memory).
+    """
+    jobs = list(jobs)
+    if not jobs:
+        return
+    if not isolate and (workers <= 1 or len(jobs) <= 1):
+        for job in jobs:
+            note(fn(*job))
+        return
+    with job_pool(max(1, min(workers, len(jobs)))) as pool:  # Ctrl-C: pending cancelled, workers ended
+        futures = [pool.submit(fn, *job) for job in jobs]
+        for fut in as_completed(futures):
+            note(fut.result())

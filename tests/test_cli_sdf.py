@@ -45,6 +45,15 @@ def test_sdf_command_writes_the_normalized_fields(tmp_path):
     assert not list(out.glob(".*"))  # no temporary files left
 
 
+def test_sdf_j1_runs_in_one_worker_and_writes_the_bytes_of_the_in_process_library(tmp_path, pool_sizes):
+    mesh = str(MESHES_DIR / "spot.obj")
+    geo.write_sdf_files([mesh], tmp_path / "lib", R, progress=False)  # from Python: in this process
+    assert pool_sizes == []
+    assert main(["sdf", mesh, "-r", str(R), "-j", "1", "-o", str(tmp_path / "cli"), "--quiet"]) == 0
+    assert pool_sizes == [1]
+    assert (tmp_path / "cli" / "spot.npy").read_bytes() == (tmp_path / "lib" / "spot.npy").read_bytes()
+
+
 def test_broken_mesh_is_reported_and_the_others_written(tmp_path, capsys):
     bad = tmp_path / "broken.obj"
     bad.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")

@@ -155,6 +155,24 @@ def test_process_pool_gives_the_same_bytes(tmp_path):
     assert tree_bytes(tmp_path / "one", "chair") == tree_bytes(tmp_path / "pool", "chair")
 
 
+def test_the_command_builds_in_one_worker_the_same_bytes_as_the_library_in_process(tmp_path, pool_sizes):
+    # build_dataset(workers=1) from Python spawns nothing; `paper-repro data --workers 1` runs the
+    # shapes in a pool of one worker (so that Ctrl-C stops inside a long shape): same bytes.
+    build(tmp_path / "lib", categories=["chair"], count=3, workers=1)
+    assert pool_sizes == []
+    assert main(["data", "--classes", "chair", "--resolution", str(R), "--count", "3", "--workers", "1",
+                 "--no-progress", "--out", str(tmp_path / "cli")]) == 0
+    assert pool_sizes == [1]  # one pool for the command, not one per shape
+    shapes = {p.name: p.read_bytes() for p in sorted((tmp_path / "lib" / "chair" / "shapes").iterdir())}
+    assert len(shapes) == 6  # three fields and their records
+    assert {p.name: p.read_bytes() for p in sorted((tmp_path / "cli" / "chair" / "shapes").iterdir())} == shapes
+    assert tree_bytes(tmp_path / "cli", "chair") == tree_bytes(tmp_path / "lib", "chair")
+    # everything already built: the command starts no worker
+    assert main(["data", "--classes", "chair", "--resolution", str(R), "--count", "3", "--workers", "1",
+                 "--no-progress", "--out", str(tmp_path / "cli")]) == 0
+    assert pool_sizes == [1]
+
+
 def test_shards_merge_into_the_unsharded_build_bit_for_bit(tmp_path):
     build(tmp_path / "full", count=3)
     out = tmp_path / "sharded"

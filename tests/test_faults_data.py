@@ -46,7 +46,7 @@ def leftovers(folder: Path) -> list[str]:
 # ------------------------------------------------------------------------------ environment faults
 
 
-def test_a_failed_write_is_retried_not_recorded_as_bad_input(tmp_path, monkeypatch, capsys):
+def test_a_failed_write_is_retried_not_recorded_as_bad_input(tmp_path, monkeypatch, capsys, jobs_in_process):
     out = tmp_path / "ds"
     real = B.atomic_save_npy
     calls = {"n": 0}
@@ -90,7 +90,7 @@ def test_file_size_limit_is_an_environment_fault(tmp_path):
 
 def test_a_dead_worker_gives_a_nonzero_exit_and_resumes(tmp_path, monkeypatch, capsys):
     out = tmp_path / "ds"
-    monkeypatch.setattr(B, "_run_tasks", lambda tasks, workers, progress: [])  # every worker died
+    monkeypatch.setattr(B, "_run_tasks", lambda tasks, workers, progress, isolate=False: [])  # every worker died
     assert data_cli(out) == 1
     assert "3 failed" in capsys.readouterr().out
     monkeypatch.undo()

@@ -136,7 +136,7 @@ def test_sdf_of_a_mesh_whose_name_is_not_utf8(tmp_path, capsys):
 # ------------------------------------------------------------------------------ row 8: missing, not bad
 
 
-def test_a_mesh_moved_away_mid_build_is_built_when_it_comes_back(tmp_path, monkeypatch, capsys):
+def test_a_mesh_moved_away_mid_build_is_built_when_it_comes_back(tmp_path, monkeypatch, capsys, jobs_in_process):
     folder = box_folder(tmp_path / "m", 3)
     away = tmp_path / "away.stl"
     real_load = B._load_input

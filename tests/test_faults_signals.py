@@ -1,5 +1,6 @@
 """Ctrl-C while workers run (issue 22, row 2): pending jobs cancelled, running workers ended
-even inside one long job, exit 130, no traceback on a second Ctrl-C, and a rerun resumes.
+even inside one long job, exit 130, no traceback on a second Ctrl-C, and a rerun resumes;
+the same with one worker (``--workers 1``, ``-j 1``: the job runs in a worker process too).
 
 The children run in their own session so that SIGINT reaches their whole process group, as a
 terminal's Ctrl-C does. Times are not asserted (``bench/faults.py`` measures them); the waits
@@ -145,3 +146,45 @@ def test_sigterm_of_a_parallel_build_ends_its_workers_and_exits_143(tmp_path):
     assert "Traceback" not in err and "leaked" not in err, err
     time.sleep(0.5)
     assert not [w for w in workers if alive(w)]
+
+
+def long_mesh(folder: Path) -> Path:
+    """A sphere of 20480 faces: its SDF at 128^3 takes tens of seconds (a "twenty-minute mesh")."""
+    import trimesh
+
+    folder.mkdir(parents=True)
+    trimesh.creation.icosphere(5).export(folder / "sphere.ply")
+    return folder / "sphere.ply"
+
+
+def wait_inside_the_job(worker: int, timeout: float = 300) -> None:
+    """Wait until ``worker`` has loaded libigl (it imports it to run its job), then one second more."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and b"pyigl_core" not in Path(f"/proc/{worker}/maps").read_bytes():
+        time.sleep(0.05)
+    time.sleep(1.0)
+
+
+@pytest.mark.parametrize("command", ["sdf -j 1", "data --workers 1"])
+def test_ctrl_c_with_one_worker_ends_it_inside_one_long_mesh(tmp_path, command):
+    """With one worker the mesh runs in a worker process too, not in the command's own (where
+    Ctrl-C would wait for the current libigl call to return): it stops as with ``-j 2``."""
+    mesh, out = long_mesh(tmp_path / "meshes"), tmp_path / "out"
+    argv = (["sdf", str(mesh), "-r", "128", "-j", "1", "-q", "-o", str(out)] if command.startswith("sdf") else
+            ["data", "--source", "meshes", "--meshes", str(mesh.parent), "--class", "long", "--resolution", "128",
+             "--workers", "1", "--no-progress", "--out", str(out)])
+    proc = subprocess.Popen([sys.executable, "-m", "paper_repro", *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, env=env(), start_new_session=True)
+    try:
+        (worker,) = workers_of(proc, 1)
+        wait_inside_the_job(worker)
+        interrupt_twice(proc)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "interrupted; rerun the same command to resume" in err, err
+    assert "Traceback" not in err, err
+    time.sleep(0.5)
+    assert not alive(worker), "the worker was left running"
+    assert not list(out.rglob("*.npy")) and not list(out.rglob("*.tmp"))  # stopped inside the mesh, no debris

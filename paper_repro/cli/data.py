@@ -43,7 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--count", type=int, default=None,
                         help="shapes per class (procedural default: profile's; files: all)")
     parser.add_argument("--out", type=Path, default=None, help="dataset folder (default: data/<source>/r<R>)")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores; 1: in-process)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes (default: all cores; 1 is one worker, so that Ctrl-C stops at once)")
     parser.add_argument("--shard", default="0/1", help="build every n-th shape starting at i, as 'i/n' (default 0/1)")
     parser.add_argument("--seed", type=int, default=None, help="seed of the procedural shapes and of the split")
     parser.add_argument("--padding", type=float, default=None, help="normalize_mesh padding, in [0, 0.45)")
@@ -100,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
         padding=data.padding if args.padding is None else args.padding,
         root=root, split=data.split, band=band, overwrite=args.overwrite,
         progress=not args.no_progress, part_voxels=parts, max_seconds=args.max_seconds,
+        isolate=True,  # even --workers 1 in a worker process: Ctrl-C stops inside a long shape
     )
     for c in report.classes.values():
         state = "merged" if c.merged else f"{c.pending} shapes pending (other shards or a rerun)"

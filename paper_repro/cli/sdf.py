@@ -12,7 +12,8 @@ mesh is reported by name and skipped; the exit status is 1 if any failed. ``--ma
 stops a mesh past that many seconds of SDF and reports it as too slow, naming the stage (not
 as bad input: nothing is written for it; exit status 3 if any was too slow and none failed);
 ``--sdf-mode faces`` gives the plain distance to every face with the winding-number sign, in
-bounded time, and the JSON names the mode. The work is
+bounded time, and the JSON names the mode. Meshes are computed in worker processes, even
+with ``-j 1``, so that Ctrl-C stops within a second inside a long mesh. The work is
 :func:`paper_repro.geometry.write_sdf_files`; this module only parses.
 """
 
@@ -42,7 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "face with the winding-number sign (approximate on soups, bounded time)")
     parser.add_argument("--max-seconds", type=float, default=None,
                         help="stop a mesh past this many seconds and report it as too slow (default: no limit)")
-    parser.add_argument("--workers", "-j", type=int, default=1, help="meshes computed in parallel (default 1)")
+    parser.add_argument("--workers", "-j", type=int, default=1,
+                        help="meshes computed in parallel, each in a worker process (default 1)")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no per-mesh lines")
 
 
@@ -69,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
     check_memory(args.resolution, min(args.workers, len(args.meshes)), "--workers", "--resolution")
     results = write_sdf_files(args.meshes, args.out, args.resolution, workers=args.workers,
                               progress=not args.quiet, normalize=args.normalize, padding=args.padding,
-                              band=args.band, sign=args.sign, mode=args.sdf_mode, max_seconds=args.max_seconds)
+                              band=args.band, sign=args.sign, mode=args.sdf_mode, max_seconds=args.max_seconds,
+                              isolate=True)  # even -j 1 in a worker: Ctrl-C stops inside a long mesh
     failed = [p for p, r in results.items() if isinstance(r, str)]
     slow = [p for p, r in results.items() if isinstance(r, SdfTooSlowRecord)]
     if not args.quiet:

@@ -16,12 +16,13 @@ Reading is :mod:`paper_repro.data.dataset`'s job (manifest and array checked on 
 
 How a build proceeds
 --------------------
-Each shape is built by one task (in a process pool, or in-process for ``workers=1``) that
-writes its ``.npy`` and then its ``.json`` record, each atomically (:mod:`paper_repro.io`). A
-record is the shape's completion mark, so a killed build resumes where it stopped: shapes
-whose record exists and matches the current key are skipped. ``shard=(i, n)`` builds only
-the shapes with ``index % n == i``; whichever invocation finds every shape of a class done
-merges the class into ``sdf.npy`` and writes ``manifest.json`` last. Since each shape's field
+Each shape is built by one task (in worker processes; in this process for ``workers=1``
+unless ``isolate``, which ``paper-repro data`` sets) that writes its ``.npy`` and then its
+``.json`` record, each atomically (:mod:`paper_repro.io`). A record is the shape's
+completion mark, so a killed build resumes where it stopped: shapes whose record exists and
+matches the current key are skipped. ``shard=(i, n)`` builds only the shapes with
+``index % n == i``; whichever invocation finds every shape of a class done merges the class
+into ``sdf.npy`` and writes ``manifest.json`` last. Since each shape's field
 depends only on its own input, sharded, resumed and one-shot builds give identical bytes.
 One writer at a time per class folder (a lock file naming its PID; a stale lock is taken over).
 
@@ -63,7 +64,6 @@ import hashlib
 import os
 import sys
 import time
-from concurrent.futures import as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,7 +76,7 @@ from .. import geometry, grid, paths
 from ..config import CATEGORIES, DataConfig, Profile, check_category, require_profile
 from ..io import atomic_path, atomic_save_npy, atomic_write_json
 from ..locks import check_writable, folder_lock
-from ..parallel import default_workers, job_pool
+from ..parallel import default_workers, run_jobs
 from . import procedural, shapenet
 from .plan import (
     ClassPlan,
@@ -334,8 +334,10 @@ def _merge(plan: ClassPlan, records: list[dict]) -> dict:
 # ------------------------------------------------------------------------------- building
 
 
-def _run_tasks(tasks: list[ShapeTask], workers: int, progress: bool) -> list[dict]:
-    """Run ``tasks``; returns the records of those that ran (a dead worker loses the rest)."""
+def _run_tasks(tasks: list[ShapeTask], workers: int, progress: bool, isolate: bool = False) -> list[dict]:
+    """Run ``tasks`` (``isolate``: in worker processes even for one worker, see
+    :func:`paper_repro.parallel.run_jobs`); returns the records of those that ran (a dead worker
+    loses the rest)."""
     records: list[dict] = []
     bar = tqdm(total=len(tasks), desc="sdf", unit="shape", disable=not progress, dynamic_ncols=True)
 
@@ -349,18 +351,10 @@ def _run_tasks(tasks: list[ShapeTask], workers: int, progress: bool) -> list[dic
         bar.update(1)
 
     try:
-        if workers <= 1 or len(tasks) <= 1:
-            for task in tasks:
-                note(_build_one(task))
-        else:
-            with job_pool(min(workers, len(tasks))) as pool:  # Ctrl-C: pending cancelled, workers ended
-                futures = [pool.submit(_build_one, t) for t in tasks]
-                try:
-                    for fut in as_completed(futures):
-                        note(fut.result())
-                except BrokenProcessPool:
-                    tqdm.write(f"a worker process died (killed, or out of memory); {len(tasks) - len(records)} shapes "
-                               "not built; rerun the same command to resume", file=sys.stderr)
+        run_jobs(_build_one, [(t,) for t in tasks], workers, note, isolate=isolate)
+    except BrokenProcessPool:
+        tqdm.write(f"a worker process died (killed, or out of memory); {len(tasks) - len(records)} shapes "
+                   "not built; rerun the same command to resume", file=sys.stderr)
     finally:
         bar.close()
     return records
@@ -384,6 +378,7 @@ def build_dataset(
     progress: bool = True,
     part_voxels: float = procedural.MIN_PART_VOXELS,
     max_seconds: float | None = None,
+    isolate: bool = False,
 ) -> BuildReport:
     """Build (or resume, or complete) the SDF dataset of ``categories`` under ``out_dir``.
 
@@ -397,7 +392,7 @@ def build_dataset(
     resolution : grid resolution ``R`` (:data:`MIN_RESOLUTION` .. :data:`MAX_RESOLUTION`).
     count : shapes per class; for file sources the first ``count`` by id (None: all).
     out_dir : dataset folder; one sub-folder per class (layout in the module docstring).
-    workers : processes (default: all cores); 1 builds in this process.
+    workers : processes (default: all cores); 1 builds in this process unless ``isolate``.
     shard : ``(i, n)`` or ``"i/n"``: build only shapes with ``index % n == i``.
     seed : seed of the procedural shapes and of the split.
     padding : passed to :func:`paper_repro.geometry.normalize_mesh`.
@@ -414,6 +409,9 @@ def build_dataset(
     max_seconds : SDF seconds per shape; a shape past it stops, is reported as too slow (with
         the stage) and counted as failed, not skipped: nothing is recorded, so a rerun with a
         larger budget builds it. Not part of the key.
+    isolate : build even with one worker (or one shape to do) in a worker process, so that
+        Ctrl-C stops within a second inside one long shape (what ``paper-repro data`` does; see
+        :func:`paper_repro.parallel.run_jobs`). The same bytes either way.
 
     Returns
     -------
@@ -453,7 +451,7 @@ def build_dataset(
             check_folder(plan, overwrite)
             if shard_n == 1:
                 _remove_debris(plan.class_dir)  # concurrent shards may own temp files
-        reports = _build_locked(plans, shard_i, shard_n, workers, progress)
+        reports = _build_locked(plans, shard_i, shard_n, workers, progress, isolate)
     return BuildReport(out_dir=out_dir, classes=reports, seconds=time.perf_counter() - start)
 
 
@@ -481,7 +479,7 @@ def _remove_debris(class_dir: Path) -> None:
 
 
 def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: int,
-                  progress: bool) -> dict[str, ClassReport]:
+                  progress: bool, isolate: bool = False) -> dict[str, ClassReport]:
     todo: list[ShapeTask] = []
     state: dict[str, dict] = {}
     for plan in plans:
@@ -494,7 +492,7 @@ def _build_locked(plans: list[ClassPlan], shard_i: int, shard_n: int, workers: i
         state[plan.category] = {"mine": mine, "done": done, "complete": complete, "built": []}
         todo += [t for t in mine if t.index not in done]
 
-    records = _run_tasks(todo, workers, progress)
+    records = _run_tasks(todo, workers, progress, isolate)
     failed: dict[str, int] = {}
     lost = {p.category: sum(t.category == p.category for t in todo) - sum(r["category"] == p.category for r in records)
             for p in plans}

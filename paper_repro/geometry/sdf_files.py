@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import printable
 from ..grid import EXTENT
 from ..io import atomic_save_npy, atomic_write_json
-from ..parallel import job_pool
+from ..parallel import run_jobs
 from .mesh_io import MeshError, Normalization, load_mesh, normalize_mesh
 from .budget import Budget, SdfTooSlow
 from .sdf import SDF_ALGORITHM_VERSION, SDF_MODES, mesh_to_sdf
@@ -211,7 +211,7 @@ def _remove_debris(out_dir: str | os.PathLike, paths: Sequence[str]) -> None:
 
 
 def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, resolution: int, *,
-                    workers: int = 1, progress: bool = True,
+                    workers: int = 1, progress: bool = True, isolate: bool = False,
                     **options: Any) -> dict[str, SdfFileInfo | SdfTooSlowRecord | str]:
     """:func:`write_sdf_file` of many meshes, ``workers`` processes at a time.
 
@@ -222,13 +222,16 @@ def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLi
     with the parent (no orphans) and run one thread each. Two meshes of the same stem would
     overwrite each other's files: that is an error before anything is computed.
 
+    With ``workers=1`` (or one mesh) the meshes are computed in this process, unless
+    ``isolate``: then in one worker process, so that Ctrl-C stops within a second even inside
+    one long mesh (what ``paper-repro sdf`` does; see :func:`paper_repro.parallel.run_jobs`).
+    The fields are the same bytes either way.
+
     Returns
     -------
     dict: path (str, as given) -> its :class:`SdfFileInfo`, a :class:`SdfTooSlowRecord`, or the
     error message (str).
     """
-    from concurrent.futures import as_completed
-
     from tqdm.auto import tqdm
 
     paths = [str(p) for p in paths]
@@ -250,14 +253,8 @@ def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLi
         options = {**options, "stage_lines": True}
 
     try:
-        if workers <= 1 or len(paths) <= 1:
-            for p in paths:
-                note(*_write_one(p, str(out_dir), resolution, options))
-        else:
-            with job_pool(min(workers, len(paths))) as pool:  # Ctrl-C: pending cancelled, workers ended
-                futures = [pool.submit(_write_one, p, str(out_dir), resolution, options) for p in paths]
-                for fut in as_completed(futures):
-                    note(*fut.result())
+        run_jobs(_write_one, [(p, str(out_dir), resolution, options) for p in paths], workers,
+                 lambda result: note(*result), isolate=isolate)
     except BaseException:
         _remove_debris(out_dir, paths)  # what ended workers were writing
         raise
