@@ -91,6 +91,13 @@ def tree(out: Path) -> dict[str, bytes]:
     return {c: (out / c / paths.SDF_NAME).read_bytes() for c in CLASSES if (out / c / paths.SDF_NAME).is_file()}
 
 
+def sigint_default() -> None:
+    """In the child before it runs: SIGINT back to its default. A child inherits an ignored
+    SIGINT (a job started in the background, ``nohup``), and Python then never raises
+    KeyboardInterrupt, so a Ctrl-C case would not be tested at all."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def wait_until(proc: subprocess.Popen, ready, timeout: float = 600) -> None:
     deadline = time.time() + timeout
     while time.time() < deadline and proc.poll() is None and not ready():
@@ -156,7 +163,7 @@ def main() -> int:
         # kill -9 of the parent while its workers build
         out = tmp / "kill9"
         proc = subprocess.Popen(command(out, res, count, 2), stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
+                                stderr=subprocess.DEVNULL, start_new_session=True, preexec_fn=sigint_default)
         wait_until(proc, lambda: records(out) >= 2)
         workers = workers_of(proc.pid)
         start = time.monotonic()
@@ -174,7 +181,7 @@ def main() -> int:
         # Ctrl-C of a parallel build
         out = tmp / "sigint"
         proc = subprocess.Popen(command(out, res, count, 2), stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+                                stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=sigint_default)
         wait_until(proc, lambda: records(out) >= 2)
         workers = workers_of(proc.pid)
         seconds, err = interrupt(proc)
@@ -205,7 +212,7 @@ def main() -> int:
             cmd = [sys.executable, "-m", "paper_repro", *argv, str(out)]
             begun = time.monotonic()
             proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                    start_new_session=True)
+                                    start_new_session=True, preexec_fn=sigint_default)
             wait_until(proc, lambda: len(workers_of(proc.pid)) >= n)
             time.sleep(3.0)  # every worker busy: one inside the long mesh
             workers = workers_of(proc.pid)

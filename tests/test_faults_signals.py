@@ -56,6 +56,13 @@ def children(pid: int) -> list[int]:
     return found
 
 
+def sigint_default() -> None:
+    """In the child before it runs: SIGINT back to its default. A child inherits an ignored
+    SIGINT (a job started in the background, ``nohup``), and Python then never raises
+    KeyboardInterrupt, so a Ctrl-C case would not be tested at all."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def workers_of(proc: subprocess.Popen, n: int, timeout: float = 300) -> list[int]:
     """Wait until ``proc`` has ``n`` worker processes (spawned: ``spawn_main`` in the command line)."""
     deadline = time.monotonic() + timeout
@@ -90,7 +97,7 @@ def interrupt_twice(proc: subprocess.Popen) -> None:
 
 def test_ctrl_c_ends_workers_inside_long_jobs(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", LONG_JOBS], stderr=subprocess.PIPE, text=True, env=env(),
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=sigint_default)
     try:
         workers = workers_of(proc, 2)
         interrupt_twice(proc)
@@ -108,7 +115,7 @@ def test_ctrl_c_of_a_parallel_build_exits_130_and_a_rerun_resumes(tmp_path):
     cmd = [sys.executable, "-m", "paper_repro", "data", "--classes", "chair,car", "--resolution", "16", "--count",
            "6", "--workers", "2", "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env(),
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=sigint_default)
     try:
         workers = workers_of(proc, 2)
         interrupt_twice(proc)
@@ -134,7 +141,7 @@ def test_sigterm_of_a_parallel_build_ends_its_workers_and_exits_143(tmp_path):
     cmd = [sys.executable, "-m", "paper_repro", "data", "--classes", "chair,car", "--resolution", "16", "--count",
            "6", "--workers", "2", "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env(),
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=sigint_default)
     try:
         workers = workers_of(proc, 2)
         proc.terminate()
@@ -174,7 +181,7 @@ def test_ctrl_c_with_one_worker_ends_it_inside_one_long_mesh(tmp_path, command):
             ["data", "--source", "meshes", "--meshes", str(mesh.parent), "--class", "long", "--resolution", "128",
              "--workers", "1", "--no-progress", "--out", str(out)])
     proc = subprocess.Popen([sys.executable, "-m", "paper_repro", *argv], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, env=env(), start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, env=env(), start_new_session=True, preexec_fn=sigint_default)
     try:
         (worker,) = workers_of(proc, 1)
         wait_inside_the_job(worker)

@@ -34,7 +34,7 @@ from __future__ import annotations
 from .budget import Budget, SdfTooSlow
 from .clip import clip_to_boundary
 from .diagnostics import SignComparison, gradient_norm, ray_parity_inside, sign_comparison
-from .mesh_io import MESH_SUFFIXES, MeshError, Normalization, load_mesh, mesh_format, normalize_mesh, validate_mesh
+from .mesh_io import MESH_SUFFIXES, MeshError, MeshNotFoundError, Normalization, load_mesh, mesh_format, normalize_mesh, validate_mesh
 from .scaling import scale_sdf, unscale_sdf
 from .sdf import SDF_ALGORITHM_VERSION, SDF_MODES, mesh_to_sdf
 from .sdf_files import SdfFileInfo, SdfTooSlowRecord, sdf_file, write_sdf_file, write_sdf_files

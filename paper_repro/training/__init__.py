@@ -34,6 +34,7 @@ from .checkpoint import (
     WEIGHTS_FORMAT,
     CheckpointError,
     CheckpointNotFoundError,
+    CorruptCheckpointError,
     capture_rng,
     check_resumable,
     export_weights,
