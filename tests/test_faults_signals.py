@@ -95,35 +95,42 @@ def interrupt_twice(proc: subprocess.Popen) -> None:
         pass
 
 
-def test_ctrl_c_ends_workers_inside_long_jobs(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-c", LONG_JOBS], stderr=subprocess.PIPE, text=True, env=env(),
+def stopped(cmd: list[str], n_workers: int, stop=interrupt_twice, inside=None) -> tuple[int, str, list[int]]:
+    """Run ``cmd`` in its own session, wait for its ``n_workers`` workers (and ``inside(worker)``
+    if given), ``stop(proc)`` it, and return (exit status, stderr, the workers' PIDs). The jobs
+    would run for minutes: a generous limit tells a stop from a hang."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env(),
                             start_new_session=True, preexec_fn=sigint_default)
     try:
-        workers = workers_of(proc, 2)
-        interrupt_twice(proc)
-        _, err = proc.communicate(timeout=120)  # the jobs would run ten minutes
+        workers = workers_of(proc, n_workers)
+        if inside is not None:
+            inside(workers[0])
+        stop(proc)
+        _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+    return proc.returncode, err, workers
+
+
+def build_command(out: Path) -> list[str]:
+    """A small two-class, two-worker ``paper-repro data`` into ``out``."""
+    return [sys.executable, "-m", "paper_repro", "data", "--classes", "chair,car", "--resolution", "16", "--count",
+            "6", "--workers", "2", "--no-progress", "--out", str(out)]
+
+
+def test_ctrl_c_ends_workers_inside_long_jobs(tmp_path):
+    returncode, err, workers = stopped([sys.executable, "-c", LONG_JOBS], 2)
+    assert returncode == 130 and "interrupted" in err and "Traceback" not in err, err
     time.sleep(0.5)
     assert not [w for w in workers if alive(w)], "workers left running"
 
 
 def test_ctrl_c_of_a_parallel_build_exits_130_and_a_rerun_resumes(tmp_path):
     out = tmp_path / "ds"
-    cmd = [sys.executable, "-m", "paper_repro", "data", "--classes", "chair,car", "--resolution", "16", "--count",
-           "6", "--workers", "2", "--no-progress", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env(),
-                            start_new_session=True, preexec_fn=sigint_default)
-    try:
-        workers = workers_of(proc, 2)
-        interrupt_twice(proc)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130 and "interrupted; rerun the same command to resume" in err, err
+    cmd = build_command(out)
+    returncode, err, workers = stopped(cmd, 2)
+    assert returncode == 130 and "interrupted; rerun the same command to resume" in err, err
     assert "Traceback" not in err
     time.sleep(0.5)
     assert not [w for w in workers if alive(w)]
@@ -137,19 +144,8 @@ def test_ctrl_c_of_a_parallel_build_exits_130_and_a_rerun_resumes(tmp_path):
 def test_sigterm_of_a_parallel_build_ends_its_workers_and_exits_143(tmp_path):
     """``kill PID`` of the parent alone (a batch system's stop): the same clean-up as Ctrl-C,
     no traceback and no leaked-semaphore warning of a parent that died under its pool."""
-    out = tmp_path / "ds"
-    cmd = [sys.executable, "-m", "paper_repro", "data", "--classes", "chair,car", "--resolution", "16", "--count",
-           "6", "--workers", "2", "--no-progress", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env(),
-                            start_new_session=True, preexec_fn=sigint_default)
-    try:
-        workers = workers_of(proc, 2)
-        proc.terminate()
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 143 and "terminated (SIGTERM); rerun the same command to resume" in err, err
+    returncode, err, workers = stopped(build_command(tmp_path / "ds"), 2, stop=subprocess.Popen.terminate)
+    assert returncode == 143 and "terminated (SIGTERM); rerun the same command to resume" in err, err
     assert "Traceback" not in err and "leaked" not in err, err
     time.sleep(0.5)
     assert not [w for w in workers if alive(w)]
@@ -180,17 +176,8 @@ def test_ctrl_c_with_one_worker_ends_it_inside_one_long_mesh(tmp_path, command):
     argv = (["sdf", str(mesh), "-r", "128", "-j", "1", "-q", "-o", str(out)] if command.startswith("sdf") else
             ["data", "--source", "meshes", "--meshes", str(mesh.parent), "--class", "long", "--resolution", "128",
              "--workers", "1", "--no-progress", "--out", str(out)])
-    proc = subprocess.Popen([sys.executable, "-m", "paper_repro", *argv], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, env=env(), start_new_session=True, preexec_fn=sigint_default)
-    try:
-        (worker,) = workers_of(proc, 1)
-        wait_inside_the_job(worker)
-        interrupt_twice(proc)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130 and "interrupted; rerun the same command to resume" in err, err
+    returncode, err, (worker,) = stopped([sys.executable, "-m", "paper_repro", *argv], 1, inside=wait_inside_the_job)
+    assert returncode == 130 and "interrupted; rerun the same command to resume" in err, err
     assert "Traceback" not in err, err
     time.sleep(0.5)
     assert not alive(worker), "the worker was left running"

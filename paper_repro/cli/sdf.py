@@ -23,6 +23,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..config import SDF_MODES, DataConfig
+
 HELP = "signed distance grids (.npy + .json) of any meshes trimesh reads"
 
 
@@ -38,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="exact within this distance (unit-cube units), clamped beyond; default: exact everywhere")
     parser.add_argument("--sign", choices=("auto", "fast", "exact"), default="auto",
                         help="winding-number evaluation (default auto)")
-    parser.add_argument("--sdf-mode", choices=("boundary", "faces"), default="boundary",
+    parser.add_argument("--sdf-mode", choices=SDF_MODES, default=DataConfig.sdf_mode,
                         help="boundary: Eq. 1, distance to the solid's boundary (default); faces: distance to every "
                              "face with the winding-number sign (approximate on soups, bounded time)")
     parser.add_argument("--max-seconds", type=float, default=None,
