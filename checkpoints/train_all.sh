@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Retrain the shipped checkpoints from scratch: `make train` (PROFILE=cpu by default).
+# Retrain the shipped checkpoints from scratch: `make train` (PROFILE: the package's default).
 #   checkpoints/train_all.sh [PROFILE]
 # Full run folders (checkpoint.pt with optimizer and RNG states, log.csv, config.yaml) go to
 # $PAPER_REPRO_RUNS (default build/runs/<profile>); every step resumes where it stopped
@@ -9,8 +9,8 @@
 # config.yaml, log.csv and command.txt (the exact command that trained it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-profile=${1:-cpu}
 py=${PYTHON:-.venv/bin/python}
+profile=${1:-$("$py" -c 'from paper_repro.config import DEFAULT_PROFILE; print(DEFAULT_PROFILE)')}
 runs=${PAPER_REPRO_RUNS:-${PAPER_REPRO_BUILD:-build}/runs/$profile}
 # DATASET_DIR pins an already built dataset folder (used as is, never rebuilt); by default
 # each run builds or reuses the profile's procedural dataset (paper_repro.data.build).

@@ -406,6 +406,11 @@ TRAIN_PRECISIONS = ("float32", "bfloat16")
 #: Named profiles shipped in ``configs/``.
 PROFILES = ("smoke", "cpu", "cpu64", "paper")
 
+#: The profile every entry point uses when none is named: ``paper-repro data / train / sample /
+#: evaluate``, ``python -m paper_repro.notebooks`` (``make figures``) and the notebooks'
+#: ``parameters`` cells (tests/test_notebooks.py checks those literals against it).
+DEFAULT_PROFILE = "cpu"
+
 
 def _coerce(value: Any, tp: Any, key: str) -> Any:
     """Check ``value`` against annotation ``tp``; convert lists to tuples for tuple fields."""

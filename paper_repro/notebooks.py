@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .config import DEFAULT_PROFILE, PROFILES
 from .io import atomic_write_text
 from .paths import FIGURES_ENV, INDEX_NOTEBOOK, NOTEBOOKS_DIR, build_dir
 from .provenance import DirtyTreeError, check_clean_for_figures
@@ -69,7 +70,7 @@ def list_notebooks(only: list[str] | None = None) -> list[Path]:
 
 
 def run_notebooks(
-    profile: str = "cpu",
+    profile: str = DEFAULT_PROFILE,
     *,
     only: list[str] | None = None,
     parameters: dict | None = None,
@@ -203,7 +204,8 @@ def _write_index(html_dir: Path, profile: str, runs: list[NotebookRun]) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m paper_repro.notebooks", description=__doc__.splitlines()[0])
-    parser.add_argument("--profile", default="cpu", help="smoke, cpu or paper (default cpu)")
+    parser.add_argument("--profile", default=DEFAULT_PROFILE,
+                        help=f"{', '.join(PROFILES)} (default {DEFAULT_PROFILE})")
     parser.add_argument("--only", nargs="*", help="notebook name prefixes to run, e.g. 04 05")
     parser.add_argument("--train", action="store_true", help="train instead of loading shipped checkpoints")
     parser.add_argument("--seed", type=int, default=None)

@@ -19,7 +19,7 @@ import pytest
 from PIL import Image
 
 from paper_repro import pretrained
-from paper_repro.config import load_profile
+from paper_repro.config import DEFAULT_PROFILE, load_profile
 from paper_repro.paths import WEIGHTS_NAME
 from paper_repro.figures import EXPECTED_FIGURES
 from paper_repro.notebooks import list_notebooks, run_notebooks
@@ -58,6 +58,9 @@ def test_parameters_cell_first(path):
     assert len(tagged) == 1 and tagged[0] is cells[0], f"{path.name}: the first code cell must be tagged parameters"
     assigned = {t.id for node in ast.parse(tagged[0].source).body for t in node.targets}
     assert "profile" in assigned and assigned <= PARAMETERS, f"{path.name}: {assigned}"
+    values = {t.id: node.value for node in ast.parse(tagged[0].source).body for t in node.targets}
+    assert ast.literal_eval(values["profile"]) == DEFAULT_PROFILE, \
+        f"{path.name}: a notebook opened by hand runs the default profile ({DEFAULT_PROFILE})"
     later = "\n".join(c.source for c in cells[1:])
     unused = sorted(n for n in assigned if not re.search(rf"\b{n}\b", later))
     assert not unused, f"{path.name}: parameters that change nothing: {unused}"

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..config import CATEGORIES, ConfigError, check_category, check_profile_name, load_yaml
+from ..config import CATEGORIES, DEFAULT_PROFILE, PROFILES, ConfigError, check_category, check_profile_name, load_yaml
 
 __all__ = [
     "CATEGORY_HELP",
@@ -81,17 +81,21 @@ def settings_overrides(settings: list[tuple[list[str], object]] | None) -> dict[
     return out
 
 
-def add_profile_arguments(parser: argparse.ArgumentParser, *, default: str | None, help: str, set_help: str,
-                          example: str = "data.truncation=0.125") -> None:
-    """``--profile NAME_OR_YAML`` and the repeatable ``--set SECTION.KEY=VALUE`` of a command."""
-    parser.add_argument("--profile", default=default, help=help)
+def add_profile_arguments(parser: argparse.ArgumentParser, *, help: str, set_help: str,
+                          example: str = "data.truncation=0.125", explicit: bool = False) -> None:
+    """``--profile NAME_OR_YAML`` (default :data:`~paper_repro.config.DEFAULT_PROFILE`) and the
+    repeatable ``--set SECTION.KEY=VALUE`` of a command; ``help`` says what the profile is for.
+    ``explicit``: ``args.profile`` stays None when the option is not given (for a command that
+    says so), and :func:`resolve_profile` still resolves the default."""
+    parser.add_argument("--profile", default=None if explicit else DEFAULT_PROFILE,
+                        help=f"{help}: {', '.join(PROFILES)} or a YAML path (default: {DEFAULT_PROFILE})")
     parser.add_argument("--set", dest="settings", type=setting, action="append", metavar="SECTION.KEY=VALUE",
                         help=f"override one profile setting, e.g. --set {example} (repeatable; {set_help})")
 
 
-def resolve_profile(args: argparse.Namespace, default: str | None = None):
-    """The one :class:`~paper_repro.config.Profile` of a command: ``--profile`` (or ``default``
-    when it was not given) with every ``--set`` applied. The library receives this object."""
+def resolve_profile(args: argparse.Namespace):
+    """The one :class:`~paper_repro.config.Profile` of a command: ``--profile`` (or
+    :data:`~paper_repro.config.DEFAULT_PROFILE`) with every ``--set`` applied. The library receives this object."""
     from ..config import load_profile
 
-    return load_profile(args.profile or default, **settings_overrides(args.settings))
+    return load_profile(args.profile or DEFAULT_PROFILE, **settings_overrides(args.settings))

@@ -22,14 +22,10 @@ from .args import add_profile_arguments, category_list, category_name, resolve_p
 
 HELP = "build an SDF dataset from procedural shapes, ShapeNet or a folder of your own meshes"
 
-#: The profile a bare ``paper-repro data`` builds for.
-DEFAULT_PROFILE = "cpu"
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_profile_arguments(parser, default=None,
-                          help=f"take defaults (resolution, count, padding, seed, split) from a profile: smoke, cpu, "
-                               f"paper or a YAML path (default: {DEFAULT_PROFILE})",
+    add_profile_arguments(parser, help="take defaults (resolution, count, padding, seed, split) from a profile",
+                          explicit=True,
                           set_help="the data section gives the defaults above")
     parser.add_argument("--source", choices=("procedural", "shapenet", "meshes"), default=None,
                         help="shape source (default: the profile's, procedural)")
@@ -79,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from ..data.build import DatasetError, build_dataset
     from ..data.plan import dataset_folder
 
-    profile = resolve_profile(args, DEFAULT_PROFILE)
+    profile = resolve_profile(args)
     profile_name, data = profile.name, profile.data
     source = args.source or data.source
     if args.category and args.categories:

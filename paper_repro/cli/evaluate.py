@@ -15,7 +15,7 @@ HELP = "metrics and the ablation table"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..config import CATEGORIES
 
-    add_profile_arguments(parser, default="cpu", help="profile of the data and models (default: cpu)",
+    add_profile_arguments(parser, help="profile of the data and models",
                           set_help="recorded in evaluation.json; models trained for the evaluation train with it")
     parser.add_argument("--out", type=Path, default=None,
                         help="output root; files go to OUT/<profile>/ (default: results/, smoke: build/results/)")

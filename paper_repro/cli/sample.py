@@ -52,8 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=CATEGORY_HELP + " (default: the category of --checkpoint/--lfg, else chair)")
     parser.add_argument("--representation", "--model", dest="representation", choices=REPRESENTATIONS,
                         default="sdf", help="our LFG+HFG (sdf) or the voxel 3D-GAN baseline")
-    add_profile_arguments(parser, default="cpu",
-                          help="whose shipped checkpoints to use when --checkpoint is not given (default: cpu)",
+    add_profile_arguments(parser, help="whose shipped checkpoints to use when --checkpoint is not given",
                           set_help="sampling changes only spectral.cutoff and spectral.mask, the low-pass "
                                    "between LFG and HFG", example="spectral.cutoff=6")
     parser.add_argument("--checkpoint", type=Path, help="category folder holding lfg/, hfg/ (and voxel/)")

@@ -23,7 +23,7 @@ HELP = "train the LFG, the HFG or the voxel 3D-GAN baseline"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``paper-repro train``."""
     parser.add_argument("kind", choices=tuple(KINDS), help="which model to train")
-    add_profile_arguments(parser, default="cpu", help="profile name (smoke, cpu, paper) or YAML path",
+    add_profile_arguments(parser, help="profile",
                           set_help="recorded in the run's config.yaml")
     parser.add_argument("--category", "--class", dest="category", default="chair", type=category_name,
                         help=CATEGORY_HELP)
