@@ -158,6 +158,14 @@ def _ipc_kernel_manager():
     class IPCKernelManager(AsyncKernelManager):
         transport = Unicode("ipc")
 
+        async def _async_interrupt_kernel(self) -> None:
+            # jupyter_client sends SIGINT before every shutdown request (to stop a busy cell);
+            # our kernels are idle by then (nbclient interrupts a timed-out cell itself), and
+            # an idle ipykernel sometimes logs that SIGINT as "[IPKernelApp] ERROR |
+            # KeyboardInterrupt". Shutdown still escalates to SIGTERM and SIGKILL.
+            if not self.shutting_down:
+                await super()._async_interrupt_kernel()
+
     return IPCKernelManager
 
 

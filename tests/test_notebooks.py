@@ -195,3 +195,47 @@ def test_all_notebooks_run_with_the_smoke_profile(tmp_path, monkeypatch):
             assert meta["profile"] == "smoke" and meta["seed"] == (1 if stem == "09_evaluation" else 0)
     assert not list(NOTEBOOKS_DIR.glob("*.png")), "notebooks write figures only through save_figure"
     assert (tmp_path / "build" / "runs" / "smoke").is_dir(), "smoke runs land in the scratch build folder"
+
+
+# --------------------------------------------------------------------------- the kernels
+def _signals_at_shutdown(manager_class) -> list[int]:
+    """Start a real kernel with ``manager_class``, run one cell, shut it down; the signals the
+    manager sent the kernel on the way."""
+    import asyncio
+
+    sent: list[int] = []
+
+    class Recording(manager_class):
+        async def _async_signal_kernel(self, signum: int) -> None:
+            sent.append(signum)
+            await super()._async_signal_kernel(signum)
+
+    async def run():
+        km = Recording()
+        await km.start_kernel()
+        kc = km.client()
+        kc.start_channels()
+        try:
+            await kc.wait_for_ready(timeout=60)
+            await kc.execute_interactive("x = 1", timeout=60)
+        finally:
+            kc.stop_channels()
+            await km.shutdown_kernel()
+
+    asyncio.run(run())
+    return sent
+
+
+def test_kernels_are_shut_down_without_an_interrupt():
+    """jupyter_client sends SIGINT before asking a kernel to shut down; when it lands as the
+    last cell's handler is still installed, the kernel logs "[IPKernelApp] ERROR |
+    KeyboardInterrupt". The notebooks' kernel manager shuts an idle kernel down by request
+    alone."""
+    import signal
+
+    from jupyter_client import AsyncKernelManager
+
+    from paper_repro.notebooks import _ipc_kernel_manager
+
+    assert signal.SIGINT in _signals_at_shutdown(AsyncKernelManager)
+    assert _signals_at_shutdown(_ipc_kernel_manager()) == []
