@@ -25,8 +25,9 @@ default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:h
 [ "$profile" = cpu ] && default_order="chair:lfg:3000 chair:hfg table:lfg:3000 car:lfg:1500 chair:voxel:1000 \
 table:hfg:1500 car:hfg:1500 table:voxel:1000 car:voxel:1000"
 order=${TRAIN_ORDER:-$default_order}
-# TRAIN_ARGS: more arguments for every run, e.g. "--set train.num_threads=1" for two chains
-# side by side on a 2-core machine (a speed setting: it does not change what is computed).
+# TRAIN_ARGS: more arguments for every run, recorded in command.txt, e.g. "--set
+# train.num_threads=1" for two chains side by side on a 2-core machine (a speed setting: it
+# does not change what is computed) or "--set train.seed=1".
 read -r -a extra_args <<< "${TRAIN_ARGS:-}"
 for item in $order; do
   IFS=: read -r category kind steps <<< "$item"
@@ -42,5 +43,5 @@ for item in $order; do
   mkdir -p "$ship"
   cp "$run/generator.pt" "$run/config.yaml" "$run/log.csv" "$ship/"
   for f in quality.csv quality_ema.csv; do [ -f "$run/$f" ] && cp "$run/$f" "$ship/"; done
-  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR${steps:+ --steps $steps}" > "$ship/command.txt"
+  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR${steps:+ --steps $steps}${TRAIN_ARGS:+ $TRAIN_ARGS}" > "$ship/command.txt"
 done
