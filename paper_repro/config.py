@@ -507,9 +507,20 @@ def _expanded_nodes(node: yaml.Node, where: str) -> int:
     return count(node)
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading floats as YAML 1.2 does: ``1e-4`` and ``5E3`` are floats
+    (YAML 1.1 wants a dot, ``1.0e-4``, and PyYAML reads ``1e-4`` as a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
 def load_yaml(text: str, where: str) -> Any:
-    """``yaml.safe_load(text)`` with alias expansion limited (:data:`MAX_YAML_NODES`) and a
-    short message on bad YAML.
+    """``yaml.safe_load(text)`` with alias expansion limited (:data:`MAX_YAML_NODES`), floats
+    read as YAML 1.2 does (``1e-4``; :class:`_Loader`) and a short message on bad YAML.
 
     Parameters
     ----------
@@ -522,11 +533,11 @@ def load_yaml(text: str, where: str) -> Any:
         not valid YAML, or it expands to too many values; the message is one short line.
     """
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)  # aliases stay shared nodes: cheap
+        node = yaml.compose(text, Loader=_Loader)  # aliases stay shared nodes: cheap
         if node is None:
             return None
         _expanded_nodes(node, where)
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         first = " ".join(str(exc).split())
         raise ConfigError(f"{where}: not valid YAML: {shorten(first, 200)}") from None
@@ -583,7 +594,11 @@ def load_profile(name_or_path: str | Path, **overrides: Any) -> Profile:
     try:
         return profile_from_dict(values, name=path.stem)
     except ConfigError as exc:
-        raise ConfigError(shorten(f"{shown}: {exc}", 400)) from None
+        # a bad value given as an override is named as such, not as the file's
+        given = [f"{s}.{k}" for s, v in overrides.items() for k in (v if isinstance(v, Mapping) else ())]
+        source = next((g for g in given if str(exc).startswith(f"{g}:") or f"'{g}'" in str(exc)), None)
+        message = f"{shown}: {exc}" if source is None else f"{exc} (an override of {source}, on top of {shown})"
+        raise ConfigError(shorten(message, 400)) from None
 
 
 def require_profile(profile: Any) -> Profile:

@@ -102,6 +102,13 @@ def test_set_reaches_the_library_in_the_one_profile(argv, target, monkeypatch, c
         assert profiles and profiles[0].name == "smoke" and profiles[0].data.resolution == 32
 
 
+def test_set_takes_floats_in_exponent_form():
+    from paper_repro.cli.args import setting
+
+    assert setting("train.lr_d=1e-4") == (["train", "lr_d"], 1e-4)
+    assert setting("train.lr_d=1.0e-4") == (["train", "lr_d"], 1e-4)
+
+
 def test_a_bad_set_is_one_line(capsys):
     assert cli.main(["data", "--profile", "smoke", "--set", "data.nope=1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -11,6 +11,7 @@ from paper_repro.config import (
     Profile,
     classes_for,
     load_profile,
+    load_yaml,
     profile_from_dict,
     profile_to_dict,
 )
@@ -78,3 +79,20 @@ def test_classes_for_all_is_every_category_and_one_name_is_itself():
     assert classes_for("my_sofa-2") == ("my_sofa-2",)  # any folder-safe class name, not only CATEGORIES
     with pytest.raises(ConfigError, match="bad class name"):
         classes_for("../chair")
+
+
+def test_floats_read_as_yaml_1_2_reads_them():
+    """PyYAML reads ``1e-4`` as a string (YAML 1.1 wants ``1.0e-4``); a user types both."""
+    values = load_yaml("a: 1e-4\nb: 5E3\nc: 1.0e-4\nd: -2e-3\ne: 12\nf: 1e\ng: 0.5\n", "test")
+    assert values == {"a": 1e-4, "b": 5000.0, "c": 1e-4, "d": -2e-3, "e": 12, "f": "1e", "g": 0.5}
+    assert isinstance(values["b"], float) and isinstance(values["e"], int)
+    assert load_profile("smoke", train=load_yaml("lr_d: 1e-4", "test")).train.lr_d == 1e-4
+
+
+def test_a_bad_override_is_named_as_the_override():
+    with pytest.raises(ConfigError) as info:
+        load_profile("smoke", train={"lr_d": "fast"})
+    message = str(info.value)
+    assert message.startswith("train.lr_d: expected float") and "an override of train.lr_d" in message
+    with pytest.raises(ConfigError, match=r"unknown config key 'train\.nope'.*an override of train\.nope"):
+        load_profile("smoke", train={"nope": 1})
