@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/dataset.py [--count 8] [--resolutions 32,64] [--workers 1,2]
                                       [--bands exact,0.125] [--pieces] [--json PATH] [--quick]
+                                      [--chosen K [--chosen-profiles smoke,cpu64] [--chosen-full-count N]]
 
 Builds ``count`` shapes of each class (chair, table, car) from scratch into a temporary folder
 with :func:`paper_repro.data.build.build_dataset`, the same code path as ``paper-repro data``:
@@ -16,6 +17,15 @@ the time goes.
 kept) and reports, per class, the median share of the surface area in the largest connected
 piece and the fraction of shapes with a share of at least 0.9
 (:func:`paper_repro.metrics.largest_piece_share`): whether the grid holds whole shapes.
+
+``--chosen K`` times, for each of ``--chosen-profiles``, what a figure that shows ``K``
+training chairs costs from a data folder where nothing is built:
+:func:`paper_repro.data.ensure_shapes` of the first ``K`` (built alone), the same call again
+(read from the cached ``shapes/`` files), then a full build of the class into another fresh
+folder (:func:`~paper_repro.data.ensure_dataset`; ``--chosen-full-count N`` builds a class of
+``N`` shapes instead of the profile's ``data.count``, whose time is then scaled up to it) and
+the same ``K`` read from its merged array. Everything runs in this process with one worker, so
+the CPU seconds compare like with like; the wall seconds add whatever else the machine runs.
 """
 
 from __future__ import annotations
@@ -31,8 +41,8 @@ from pathlib import Path
 import numpy as np
 
 from paper_repro import geometry
-from paper_repro.config import CATEGORIES
-from paper_repro.data import build_dataset, load_split, make_shape
+from paper_repro.config import CATEGORIES, load_profile
+from paper_repro.data import build_dataset, ensure_dataset, ensure_shapes, load_split, make_shape
 from paper_repro.mesh import field_to_mesh
 from paper_repro.metrics import largest_piece_share
 
@@ -57,6 +67,32 @@ def piece_shares(dataset, category: str) -> dict:
             "min": float(shares.min())}
 
 
+def timed(fn, *args, **kwargs) -> tuple[float, float]:
+    """``(wall, cpu)`` seconds of ``fn(*args, **kwargs)`` in this process."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    fn(*args, **kwargs)
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def chosen_vs_full(profile_name: str, k: int, full_count: int | None, category: str = "chair") -> dict:
+    """Seconds of ``ensure_shapes`` of ``k`` training shapes from nothing, cached and merged,
+    against a full build of the class (module docstring, ``--chosen``)."""
+    profile = load_profile(profile_name)
+    count = profile.data.count
+    small = load_profile(profile_name, data={"count": full_count}) if full_count else profile
+    out = {"profile": profile_name, "resolution": profile.data.resolution, "class_shapes": count, "chosen": k,
+           "full_built": small.data.count}
+    with tempfile.TemporaryDirectory(prefix="bench_chosen_") as tmp:
+        out["chosen_s"] = timed(ensure_shapes, profile, category, range(k), split="train", root=Path(tmp) / "a")
+        out["cached_s"] = timed(ensure_shapes, profile, category, range(k), split="train", root=Path(tmp) / "a")
+        wall, cpu = timed(ensure_dataset, small, [category], root=Path(tmp) / "b", workers=1, progress=False)
+        scale = count / small.data.count
+        out["full_s"] = (wall * scale, cpu * scale)
+        folder = ensure_dataset(small, [category], root=Path(tmp) / "b", progress=False)
+        out["merged_s"] = timed(ensure_shapes, small, category, range(k), split="train", dataset=folder)
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=8, help="shapes per class (default 8, i.e. 24 shapes)")
@@ -65,7 +101,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--bands", default="exact", help="comma-separated: exact, or a band in unit-cube units")
     parser.add_argument("--pieces", action="store_true", help="also measure the largest-piece share of the data")
     parser.add_argument("--json", type=Path, default=None)
-    args = parse_with_quick(parser, argv, {"count": 1, "resolutions": "16", "workers": "1", "pieces": True})
+    parser.add_argument("--chosen", type=int, default=0,
+                        help="also time ensure_shapes of this many training chairs against a full class build")
+    parser.add_argument("--chosen-profiles", default="smoke,cpu64", help="comma-separated profiles for --chosen")
+    parser.add_argument("--chosen-full-count", type=int, default=None,
+                        help="build a class of this many shapes for the full-build time, scaled up to the profile's "
+                             "count (default: the profile's count)")
+    args = parse_with_quick(parser, argv, {"count": 1, "resolutions": "16", "workers": "1", "pieces": True,
+                                           "chosen": 2, "chosen_profiles": "smoke", "chosen_full_count": 4})
     counts = [int(w) for w in args.workers.split(",")] if args.workers else [len(os.sched_getaffinity(0))]
     bands = [None if b == "exact" else float(b) for b in args.bands.split(",")]
     rows = []
@@ -98,8 +141,20 @@ def main(argv: list[str] | None = None) -> None:
         for row in rows:
             for c, p in row["pieces"].items():
                 print(f"| {row['resolution']} | {c} | {p['n']} | {p['median']:.3f} | {p['whole']:.3f} | {p['min']:.3f} |")
+    chosen = [chosen_vs_full(name, args.chosen, args.chosen_full_count) for name in args.chosen_profiles.split(",")
+              ] if args.chosen else []
+    if chosen:
+        print(f"\n{args.chosen} training chairs for a figure, one worker in this process: wall / CPU seconds "
+              "(full class: built at the count shown, scaled to the class)\n")
+        print("| profile | R | class shapes | chosen, nothing built | again, cached | full class build (built) "
+              "| chosen, from the merged class |")
+        print("|---|---|---|---|---|---|---|")
+        for c in chosen:
+            cells = [f"{c[k][0]:.2f} / {c[k][1]:.2f}" for k in ("chosen_s", "cached_s", "full_s", "merged_s")]
+            cells[2] += f" ({c['full_built']})"
+            print(f"| {c['profile']} | {c['resolution']} | {c['class_shapes']} | " + " | ".join(cells) + " |")
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+        args.json.write_text(json.dumps({"builds": rows, "chosen": chosen} if chosen else rows, indent=2) + "\n")
 
 
 if __name__ == "__main__":

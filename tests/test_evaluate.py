@@ -8,6 +8,7 @@ three smoke models of one class once for the whole module.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -18,7 +19,9 @@ from paper_repro import cli
 from paper_repro.config import load_profile, override_profile
 from paper_repro.data import ensure_dataset, load_split
 from paper_repro.evaluation import (
+    GENERATOR_ROWS,
     METRICS,
+    NOVELTY_ROW,
     EvaluationResult,
     Interval,
     ReferenceResult,
@@ -31,9 +34,12 @@ from paper_repro.evaluation import (
     evaluate_rows,
     evaluation_markdown,
     load_or_evaluate,
+    novelty_pairs,
+    sample_row,
+    sample_rows,
 )
 from paper_repro.geometry import scale_sdf
-from paper_repro.paths import RESULTS_ENV, results_path
+from paper_repro.paths import DATA_ENV, RESULTS_ENV, SHAPES_DIRNAME, results_path
 from paper_repro.sampling import DEFAULT_SYMMETRY, Sampler, symmetrize
 
 KEYS = [m.key for m in METRICS]
@@ -260,6 +266,51 @@ def test_evaluation_figures_panels(smoke_run):
     drawn = [a for a in bars.axes if a.axison]
     assert len(drawn) == len(METRICS)
     assert [t.get_text() for t in drawn[0].get_xticklabels()] == ["car"]
+
+
+def test_sample_row_draws_the_picked_samples_of_sample_rows(smoke_run):
+    """A generator row's sample i depends on latent i alone (eval mode): drawing only the
+    picked latents, in another batch, gives sample_rows' samples to float rounding."""
+    rows, _ = sample_rows(SMOKE, "car", 6, seed=0, progress=False)
+    picked = [4, 1, 5]
+    for want in rows[1:]:
+        got = sample_row(SMOKE, "car", want.name, 6, picked, seed=0, progress=False)
+        assert got.name == want.name and got.representation == want.representation
+        assert got.fields.shape == (3,) + want.fields.shape[1:]
+        np.testing.assert_allclose(got.fields, want.fields[picked], atol=1e-5, err_msg=want.name)
+        assert not np.allclose(want.fields[4], want.fields[1], atol=1e-3), f"{want.name}: samples differ"
+    assert [r.name for r in rows[1:]] == list(GENERATOR_ROWS)
+    with pytest.raises(ValueError, match="generator row"):
+        sample_row(SMOKE, "car", "train split", 6, [0])
+    with pytest.raises(IndexError, match="draw of 6"):
+        sample_row(SMOKE, "car", NOVELTY_ROW, 6, [6])
+
+
+def test_novelty_pairs_draws_only_the_shown_samples_and_training_shapes(smoke_run, tmp_path, monkeypatch):
+    """The pairs are the recorded samples of the row and the training shapes their recorded
+    indices name; from a data folder where nothing is built, only those shapes are built."""
+    from paper_repro.evaluation import novelty
+
+    entry = smoke_run.classes["car"]
+    row = entry.rows[NOVELTY_ROW]
+    # The smoke samples have no surface, so no nearest shape was recorded: give some.
+    index, distance = (None, 3, 0, None, 2, 1), (None, 0.5, 0.25, None, 0.125, 1.0)
+    per_sample = dataclasses.replace(row.per_sample, nearest_train_index=index, nearest_train_cd=distance)
+    rows = {**entry.rows, NOVELTY_ROW: dataclasses.replace(row, per_sample=per_sample)}
+    results = dataclasses.replace(smoke_run, classes={"car": dataclasses.replace(entry, rows=rows)})
+    drawn, _ = sample_rows(SMOKE, "car", entry.n, seed=smoke_run.settings.seed, progress=False)
+    training = np.asarray(load_split(ensure_dataset(SMOKE, ["car"], progress=False), "car", "train"))
+
+    monkeypatch.setenv(DATA_ENV, str(tmp_path / "data"))  # nothing built here
+    monkeypatch.setattr(novelty, "field_to_mesh", lambda field, **kwargs: np.asarray(field))  # the fields themselves
+    samples, nearest, distances, _ = novelty_pairs(results, "car", count=3)
+    fields = next(r for r in drawn if r.name == NOVELTY_ROW).fields
+    np.testing.assert_allclose(np.stack(samples), fields[[1, 2, 4]], atol=1e-5)
+    assert np.stack(nearest).tobytes() == scale_sdf(training[[3, 0, 2]], SMOKE.data.truncation).tobytes()
+    assert distances == [0.5, 0.25, 0.125]
+    shapes = sorted((tmp_path / "data").rglob(f"{SHAPES_DIRNAME}/*.json"))
+    assert len(shapes) == 3 and not list((tmp_path / "data").rglob("manifest.json")), \
+        "only the three training shapes shown were built"
 
 
 def test_stored_paths_are_relative_to_the_repository(tmp_path):

@@ -26,6 +26,18 @@ into ``sdf.npy`` and writes ``manifest.json`` last. Since each shape's field
 depends only on its own input, sharded, resumed and one-shot builds give identical bytes.
 One writer at a time per class folder (a lock file naming its PID; a stale lock is taken over).
 
+Chosen shapes
+-------------
+:func:`ensure_shapes` gives the fields of a few shapes of a profile's dataset (by shape index,
+or by position within a split, as :func:`~paper_repro.data.dataset.load_split` orders its rows)
+without building the rest: from ``sdf.npy`` when the class is merged, else from the same
+``shapes/`` files, building the missing ones under the class folder's lock, so that a later
+full build reuses them (they are its own tasks, under the same key) and the bytes are those of
+the rows a full build gives. A split's membership is :func:`~paper_repro.data.plan.assign_split`
+of each shape, as the merge computes it; for shapes not built yet it assumes that they build
+(procedural shapes always have so far: a skipped one would have no row and shift the rows
+after it in its split), and a chosen shape that does not build is an error.
+
 Identity
 --------
 A shape's key is what its field *is* a function of: source, class, resolution, padding, the
@@ -63,6 +75,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import operator
 import os
 import sys
 import time
@@ -86,6 +99,7 @@ from .plan import (
     ShapeTask,
     check_build_arguments,
     check_folder,
+    check_memory,
     parse_shard,
     plan_class,
     read_json,
@@ -94,12 +108,14 @@ from .dataset import (
     SPLITS,
     DatasetError,
     content_hash,
+    load_manifest,
+    load_rows,
     load_split,
     manifest_problem,
     spot_check_rows,
 )
 
-__all__ = ["ClassReport", "BuildReport", "build_dataset", "ensure_dataset"]
+__all__ = ["ClassReport", "BuildReport", "build_dataset", "ensure_dataset", "ensure_shapes"]
 
 MANIFEST_FORMAT = 1
 
@@ -260,6 +276,18 @@ def _is_complete(plan: ClassPlan) -> bool:
     )
 
 
+def _read_shape(npy: Path, record: dict, resolution: int) -> np.ndarray:
+    """The ``(R, R, R)`` float32 field of one built shape, checked against its record's
+    ``sdf_sha256`` (what the merge copies into ``sdf.npy``, byte for byte)."""
+    r = int(resolution)
+    field_ = np.load(npy)
+    if field_.shape != (r, r, r) or field_.dtype != np.float32:
+        raise DatasetError(f"{npy}: shape file is {field_.shape} {field_.dtype}, expected {(r, r, r)} float32")
+    if hashlib.sha256(field_.tobytes()).hexdigest() != record["sdf_sha256"]:
+        raise DatasetError(f"{npy}: shape file does not match its record (corrupted); delete it and rerun")
+    return field_
+
+
 # ------------------------------------------------------------------------------- merging
 
 
@@ -288,13 +316,7 @@ def _merge(plan: ClassPlan, records: list[dict]) -> dict:
                       "shape": (len(ordered), r, r, r)}
             np.lib.format.write_array_header_1_0(fh, header)
             for row, rec in enumerate(ordered):
-                npy = plan.class_dir / paths.SHAPES_DIRNAME / f"{rec['index']:05d}.npy"
-                field_ = np.load(npy)
-                if field_.shape != (r, r, r) or field_.dtype != np.float32:
-                    raise DatasetError(f"{npy}: shape file is {field_.shape} {field_.dtype}, expected {(r, r, r)} float32")
-                data = field_.tobytes()
-                if hashlib.sha256(data).hexdigest() != rec["sdf_sha256"]:
-                    raise DatasetError(f"{npy}: shape file does not match its record (corrupted); delete it and rerun")
+                data = _read_shape(plan.class_dir / paths.SHAPES_DIRNAME / f"{rec['index']:05d}.npy", rec, r).tobytes()
                 fh.write(data)
                 digest.update(data)
                 if row in spot_set:
@@ -603,3 +625,143 @@ def ensure_dataset(profile: Profile, categories: Sequence[str] | None = None, ro
         raise DatasetError(f"dataset {out}: classes {empty} could not be built (see the messages above); "
                            "rerun to retry shapes that failed for lack of disk or memory")
     return out
+
+
+def _merged_shapes(folder: Path, category: str, wanted: list[int], split: str | None, resolution: int) -> np.ndarray:
+    """:func:`ensure_shapes` from a merged class: the rows of the chosen shapes of ``sdf.npy``."""
+    manifest = load_manifest(folder, category)
+    if split is None:
+        by_index = {e["index"]: e for e in manifest["shapes"]}
+        missing = [i for i in wanted if i not in by_index]
+        if missing:
+            raise IndexError(f"{folder / category}: no shape {missing[0]} among its {len(by_index)} shapes")
+        no_row = [by_index[i] for i in wanted if not isinstance(by_index[i].get("row"), int)]
+        if no_row:
+            raise DatasetError(f"{folder / category}: shape {no_row[0]['index']} has no field "
+                               f"({no_row[0].get('status')}: {no_row[0].get('reason')})")
+        rows = [by_index[i]["row"] for i in wanted]
+    else:
+        lo, hi = (0, manifest["n_ok"]) if split == "all" else manifest["splits"][split]
+        outside = [j for j in wanted if not 0 <= j < hi - lo]
+        if outside:
+            raise IndexError(f"{folder / category}: no shape {outside[0]} in the {split} split of {hi - lo} shapes")
+        rows = [lo + j for j in wanted]
+    return load_rows(folder, category, rows, manifest=manifest, resolution=resolution)
+
+
+def _split_members(plan: ClassPlan, records: dict[int, dict | None]) -> dict[str, list[int]]:
+    """The shape indices of each split (and ``"all"``) in the order of the rows a merge of
+    ``plan`` would give (:func:`_merge`), taking a shape without a record as one that builds."""
+    ok = [t for t in plan.tasks if (records.get(t.index) or {}).get("status") != "skipped"]
+    members = {name: [t.index for t in ok if t.split == name] for name in SPLITS}
+    members["all"] = [i for name in SPLITS for i in members[name]]
+    return members
+
+
+def _build_chosen(plan: ClassPlan, todo: list[ShapeTask], workers: int, progress: bool) -> None:
+    """Build ``todo`` (shapes of ``plan``) under the class folder's lock, as a full build would."""
+    check_memory(plan.build["resolution"], workers)
+    check_writable(plan.class_dir.parent, what="dataset folder")
+    with folder_lock(plan.class_dir, what="dataset class folder", name=paths.LOCK_NAME):
+        check_folder(plan, overwrite=False)
+        todo = [t for t in todo if _done_record(t) is None]  # another process may have built them since
+        records = _run_tasks(todo, workers, progress)
+    bad = [rec for rec in records if rec["status"] != "ok"]
+    if bad:
+        rec = bad[0]
+        if rec["status"] == "skipped":
+            raise DatasetError(f"{plan.class_dir}: procedural shape {rec['index']} did not build ({rec['reason']}), "
+                               "so it has no field; procedural shapes are expected always to build, and the rows "
+                               "after it in its split are not where ensure_shapes took them to be: build the "
+                               "whole class (`paper-repro data`, or ensure_dataset) and read its rows")
+        raise DatasetError(f"{plan.class_dir}: shape {rec['index']} was not built ({rec['reason']}); rerun to retry")
+    if len(records) < len(todo):
+        raise DatasetError(f"{plan.class_dir}: {len(todo) - len(records)} shapes were not built (a worker died); "
+                           "rerun to retry")
+
+
+def ensure_shapes(profile: Profile, category: str, indices, *, split: str | None = None,
+                  root: str | Path | None = None, dataset: str | Path | None = None, workers: int = 1,
+                  progress: bool = False) -> np.ndarray:
+    """The fields of chosen shapes of a profile's dataset, building only those shapes.
+
+    The dataset is :func:`ensure_dataset`'s (``profile.data``). A merged class is read from
+    its ``sdf.npy``; otherwise (procedural) the chosen shapes are read from, or built into,
+    the class's ``shapes/`` files, which a later full build reuses (module docstring,
+    "Chosen shapes"). A class of another source is built whole with :func:`ensure_dataset`
+    first.
+
+    Parameters
+    ----------
+    profile : the resolved profile; its ``data`` section names the dataset.
+    category : one class.
+    indices : which shapes, any order, repeats allowed: shape indices (``split=None``;
+        ``0 .. data.count - 1``, the ``NNNNN`` of ``shapes/NNNNN.npy``), or positions within
+        ``split``, i.e. ``load_split(dataset, category, split)[j]`` for each ``j``.
+    split : None, ``"train"``, ``"val"``, ``"test"`` or ``"all"`` (as :func:`load_split`).
+    root : data root, as :func:`ensure_dataset` (default ``$PAPER_REPRO_DATA`` or ``data/``).
+    dataset : the dataset folder itself (one sub-folder per class), instead of the profile's
+        under ``root``.
+    workers : processes for the shapes to build (default 1: in this process, since a handful
+        of shapes build in less time than a pool takes to start).
+    progress : a tqdm bar over the shapes built.
+
+    Returns
+    -------
+    (K, R, R, R) float32, one field per index in the order given: raw signed distances in
+    unit-cube units, positive inside, grid of :mod:`paper_repro.grid`; the same bytes as those
+    rows of :func:`load_split` once the class is built.
+
+    Raises
+    ------
+    IndexError
+        an index outside the class, or a position outside the split.
+    DatasetError
+        a chosen shape that has no field (skipped when built: see the module docstring for
+        what that means for positions within a split), a shape that could not be built, or a
+        class folder that holds a dataset of other parameters.
+    FolderLockedError
+        shapes to build while another process writes the class folder.
+    """
+    data = require_profile(profile).data
+    category = check_category(category)
+    if split is not None and split != "all" and split not in SPLITS:
+        raise ValueError(f"unknown split {split!r} (known: {', '.join(SPLITS)}, all, or None for shape indices)")
+    wanted = [operator.index(i) for i in indices]
+    r = data.resolution
+    if data.source != "procedural" or category not in procedural.GENERATORS:
+        folder = Path(dataset) if dataset is not None else ensure_dataset(profile, [category], root=root,
+                                                                           workers=workers, progress=progress)
+        return _merged_shapes(folder, category, wanted, split, r)
+    folder = Path(dataset) if dataset is not None else dataset_folder(
+        "procedural", r, root, data.sdf_band, data.min_part_voxels, data.sdf_mode)
+    plan = plan_class("procedural", category, r, data.count, folder, data.seed, data.padding, data.split, None,
+                      data.sdf_band, data.min_part_voxels, sdf_mode=data.sdf_mode)
+    if _is_complete(plan):
+        return _merged_shapes(folder, category, wanted, split, r)
+    if split is None:
+        outside = [i for i in wanted if not 0 <= i < len(plan.tasks)]
+        if outside:
+            raise IndexError(f"{plan.class_dir}: no shape {outside[0]} among its {len(plan.tasks)} shapes")
+        chosen = wanted
+        records = {i: _done_record(plan.tasks[i]) for i in chosen}
+    else:
+        records = {t.index: _done_record(t) for t in plan.tasks}
+        members = _split_members(plan, records)[split]
+        outside = [j for j in wanted if not 0 <= j < len(members)]
+        if outside:
+            raise IndexError(f"{plan.class_dir}: no shape {outside[0]} in the {split} split of {len(members)} shapes")
+        chosen = [members[j] for j in wanted]
+    skipped = [records[i] for i in chosen if (records[i] or {}).get("status") == "skipped"]
+    if skipped:
+        raise DatasetError(f"{plan.class_dir}: shape {skipped[0]['index']} has no field (skipped: {skipped[0]['reason']})")
+    todo = [plan.tasks[i] for i in sorted(set(chosen)) if records[i] is None]
+    if todo:
+        _build_chosen(plan, todo, workers, progress)
+    fields = []
+    for i in chosen:
+        record = records[i] or _done_record(plan.tasks[i])
+        if record is None:  # built, then removed under us (another build's --overwrite)
+            raise DatasetError(f"{plan.tasks[i].record_path}: gone after it was built; rerun")
+        fields.append(_read_shape(plan.tasks[i].npy, record, r))
+    return np.stack(fields) if fields else np.zeros((0, r, r, r), np.float32)

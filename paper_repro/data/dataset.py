@@ -26,7 +26,7 @@ from __future__ import annotations
 import hashlib
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -46,6 +46,7 @@ __all__ = [
     "load_manifest",
     "manifest_problem",
     "load_split",
+    "load_rows",
     "verify_array",
     "verify_rows",
 ]
@@ -192,8 +193,8 @@ def verify_array(path: Path, manifest: dict, array: np.ndarray, full: bool = Fal
             raise CorruptDatasetError(f"{path}: values do not match the recorded sha256 (corrupted); rebuild with `paper-repro data`")
 
 
-def verify_rows(path: Path, manifest: dict, array: np.ndarray, lo: int, hi: int) -> None:
-    """Check rows ``lo:hi`` of ``array`` against their shapes' ``sdf_sha256``, one by one.
+def verify_rows(path: Path, manifest: dict, array: np.ndarray, rows: Iterable[int]) -> None:
+    """Check ``rows`` (row numbers) of ``array`` against their shapes' ``sdf_sha256``, one by one.
 
     Raises
     ------
@@ -201,13 +202,43 @@ def verify_rows(path: Path, manifest: dict, array: np.ndarray, lo: int, hi: int)
         naming the first row (and its shape) whose bytes differ from its record.
     """
     by_row = {e["row"]: e for e in manifest["shapes"] if isinstance(e.get("row"), int)}
-    for row in range(lo, hi):
+    for row in rows:
         entry = by_row.get(row)
         if entry is None:
             raise CorruptDatasetError(f"{path}: row {row} belongs to no shape of the manifest (edited or corrupted)")
         if hashlib.sha256(np.ascontiguousarray(array[row]).tobytes()).hexdigest() != entry.get("sdf_sha256"):
             raise CorruptDatasetError(f"{path}: row {row} (shape {entry.get('id')!s:.80}) does not match its recorded "
                                "sha256 (edited or corrupted); rebuild with `paper-repro data`")
+
+
+def _check_verify(verify: str) -> None:
+    if verify not in ("rows", "sample", "full"):
+        raise ValueError(f"verify must be 'rows', 'sample' or 'full', got {verify!r}")
+
+
+def _check_resolution(dataset_dir: str | Path, category: str, manifest: dict, resolution: int | None) -> int:
+    """The manifest's resolution, or a :class:`DatasetError` naming both when it is not ``resolution``."""
+    r = int(manifest["build"]["resolution"])
+    if resolution is not None and int(resolution) != r:
+        raise DatasetError(f"{Path(dataset_dir) / category}: dataset built at {r}^3, but the profile needs "
+                           f"{int(resolution)}^3 (build one with `paper-repro data --resolution {int(resolution)}`)")
+    return r
+
+
+def _open_array(dataset_dir: str | Path, category: str, manifest: dict, verify: str) -> tuple[Path, np.ndarray]:
+    """The class's array, memory-mapped read-only, checked against ``manifest``
+    (:func:`verify_array`; every value with ``verify="full"``), and its path."""
+    path = Path(dataset_dir) / category / manifest["array"]["file"]
+    if path.name != SDF_NAME:
+        raise DatasetError(f"{path}: unexpected array file name (expected {SDF_NAME})")
+    try:
+        array = np.load(path, mmap_mode="r")
+    except (ValueError, OSError) as exc:
+        if not path.is_file():
+            raise DatasetMissingError(f"{path}: missing; rebuild with `paper-repro data`") from None
+        raise CorruptDatasetError(f"{path}: not a readable .npy array ({exc}); rebuild with `paper-repro data`") from None
+    verify_array(path, manifest, array, full=verify == "full")
+    return path, array
 
 
 def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, resolution: int | None = None,
@@ -232,13 +263,9 @@ def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, 
     (N, R, R, R) float32, a read-only memory map into the class's array (rows of a split are
     contiguous), raw signed distances, positive inside, grid of :mod:`paper_repro.grid`.
     """
-    if verify not in ("rows", "sample", "full"):
-        raise ValueError(f"verify must be 'rows', 'sample' or 'full', got {verify!r}")
+    _check_verify(verify)
     manifest = load_manifest(dataset_dir, category)
-    r = int(manifest["build"]["resolution"])
-    if resolution is not None and int(resolution) != r:
-        raise DatasetError(f"{Path(dataset_dir) / category}: dataset built at {r}^3, but the profile needs "
-                           f"{int(resolution)}^3 (build one with `paper-repro data --resolution {int(resolution)}`)")
+    r = _check_resolution(dataset_dir, category, manifest, resolution)
     band = manifest["build"].get("sdf_band")
     if truncation is not None and band is not None and float(truncation) > float(band):
         raise DatasetError(f"{Path(dataset_dir) / category}: dataset stored exact only within {band} of the surface, "
@@ -252,16 +279,46 @@ def load_split(dataset_dir: str | Path, category: str, split: str = "train", *, 
         raise ValueError(f"unknown split {split!r} (known: {', '.join(SPLITS)}, all)")
     if manifest["n_ok"] == 0:
         return np.zeros((0, r, r, r), np.float32)
-    path = Path(dataset_dir) / category / manifest["array"]["file"]
-    if path.name != SDF_NAME:
-        raise DatasetError(f"{path}: unexpected array file name (expected {SDF_NAME})")
-    try:
-        array = np.load(path, mmap_mode="r")
-    except (ValueError, OSError) as exc:
-        if not path.is_file():
-            raise DatasetMissingError(f"{path}: missing; rebuild with `paper-repro data`") from None
-        raise CorruptDatasetError(f"{path}: not a readable .npy array ({exc}); rebuild with `paper-repro data`") from None
-    verify_array(path, manifest, array, full=verify == "full")
+    path, array = _open_array(dataset_dir, category, manifest, verify)
     if verify != "sample":
-        verify_rows(path, manifest, array, lo, hi)
+        verify_rows(path, manifest, array, range(lo, hi))
     return array[lo:hi]
+
+
+def load_rows(dataset_dir: str | Path, category: str, rows: Iterable[int], *, manifest: dict | None = None,
+              resolution: int | None = None, verify: str = "rows") -> np.ndarray:
+    """Chosen rows of one built class's array, checked like :func:`load_split`'s.
+
+    Parameters
+    ----------
+    dataset_dir, category, resolution, verify : as :func:`load_split` (``"rows"`` checks only
+        the rows returned, so a few rows of a large class cost a few rows).
+    rows : row numbers of the class's array (``manifest["splits"]`` gives each split's range;
+        each shape record's ``row``), any order, repeats allowed.
+    manifest : the class's manifest when the caller has just loaded it with
+        :func:`load_manifest` (else it is loaded).
+
+    Returns
+    -------
+    (K, R, R, R) float32 in the order of ``rows`` (a copy, not a memory map): raw signed
+    distances, positive inside, grid of :mod:`paper_repro.grid`.
+
+    Raises
+    ------
+    IndexError
+        a row outside ``0 .. n_ok - 1``.
+    """
+    _check_verify(verify)
+    manifest = load_manifest(dataset_dir, category) if manifest is None else manifest
+    r = _check_resolution(dataset_dir, category, manifest, resolution)
+    rows = [int(row) for row in rows]
+    outside = [row for row in rows if not 0 <= row < manifest["n_ok"]]
+    if outside:
+        raise IndexError(f"{Path(dataset_dir) / category}: row {outside[0]} is outside the "
+                         f"{manifest['n_ok']} rows of the dataset")
+    if not rows:
+        return np.zeros((0, r, r, r), np.float32)
+    path, array = _open_array(dataset_dir, category, manifest, verify)
+    if verify != "sample":
+        verify_rows(path, manifest, array, sorted(set(rows)))
+    return np.stack([np.asarray(array[row]) for row in rows])

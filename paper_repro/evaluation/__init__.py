@@ -146,7 +146,7 @@ from .records import (
     Settings,
     Spectrum,
 )
-from .rows import ROWS, RowSamples, file_sha256, sample_rows
+from .rows import GENERATOR_ROWS, ROWS, RowSamples, file_sha256, sample_row, sample_rows
 from .report import (
     ABLATED,
     METRIC_BY_KEY,
