@@ -16,7 +16,9 @@ runs=${PAPER_REPRO_RUNS:-${PAPER_REPRO_BUILD:-build}/runs/$profile}
 # each run builds or reuses the profile's procedural dataset (paper_repro.data.build).
 dataset=()
 [ -n "${DATASET_DIR:-}" ] && dataset=(--dataset-dir "$DATASET_DIR")
-# Items are class:kind[:steps]; steps overrides the profile's train.steps for that model.
+# Items are class:kind[:steps[:SETTINGS]]; steps overrides the profile's train.steps for that
+# model, SETTINGS are comma-separated SECTION.KEY=VALUE given to it as --set (values without
+# commas), e.g. table:lfg:1600:train.lr_g=2.5e-3,train.lr_d=1e-3.
 # Order: what the figures need first (the LFG and HFG of the chair), then the rest. At the cpu
 # profile the lengths are the shipped models' (each checkpoint's command.txt), chosen from the
 # quality monitor's curves (docs/evaluation.md, "Status"): LFG 3000 (car 1500), chair HFG 2000 (the profile's
@@ -24,24 +26,32 @@ dataset=()
 default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:hfg table:voxel car:voxel"
 [ "$profile" = cpu ] && default_order="chair:lfg:3000 chair:hfg table:lfg:3000 car:lfg:1500 chair:voxel:1000 \
 table:hfg:1500 car:hfg:1500 table:voxel:1000 car:voxel:1000"
+# cpu64 (docs/data.md, "Choosing the 64^3 profile"): the table LFG with the voxel baseline's
+# optimiser settings (with the paper's rates it collapsed), lengths from the monitor.
+[ "$profile" = cpu64 ] && default_order="chair:lfg:2000 chair:hfg:1500 \
+table:lfg:1600:train.lr_g=2.5e-3,train.lr_d=1e-3,train.label_smoothing=0.1,train.instance_noise=0.1 \
+car:lfg:1200 chair:voxel:1000 table:hfg:1200 car:hfg:1200 table:voxel:800 car:voxel:800"
 order=${TRAIN_ORDER:-$default_order}
 # TRAIN_ARGS: more arguments for every run, recorded in command.txt, e.g. "--set
 # train.num_threads=1" for two chains side by side on a 2-core machine (a speed setting: it
 # does not change what is computed) or "--set train.seed=1".
 read -r -a extra_args <<< "${TRAIN_ARGS:-}"
 for item in $order; do
-  IFS=: read -r category kind steps <<< "$item"
+  IFS=: read -r category kind steps sets <<< "$item"
   steps_arg=()
   [ -n "$steps" ] && steps_arg=(--steps "$steps")
+  set_args=()
+  IFS=, read -r -a set_items <<< "${sets:-}"
+  for kv in "${set_items[@]}"; do set_args+=(--set "$kv"); done
   run="$runs/$category/$kind"
   resume=()
   [ -f "$run/checkpoint.pt" ] && resume=(--resume)
-  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" "${resume[@]}" --no-progress "${steps_arg[@]}" "${dataset[@]}" "${extra_args[@]}")
+  cmd=("$py" -m paper_repro train "$kind" --profile "$profile" --class "$category" --out "$run" "${resume[@]}" --no-progress "${steps_arg[@]}" "${set_args[@]}" "${dataset[@]}" "${extra_args[@]}")
   echo "== $(date +%T) ${cmd[*]}"
   "${cmd[@]}"
   ship="checkpoints/$profile/$category/$kind"
   mkdir -p "$ship"
   cp "$run/generator.pt" "$run/config.yaml" "$run/log.csv" "$ship/"
   for f in quality.csv quality_ema.csv; do [ -f "$run/$f" ] && cp "$run/$f" "$ship/"; done
-  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR${steps:+ --steps $steps}${TRAIN_ARGS:+ $TRAIN_ARGS}" > "$ship/command.txt"
+  echo "python -m paper_repro train $kind --profile $profile --class $category --out RUN_DIR${steps:+ --steps $steps}${set_args[*]:+ ${set_args[*]}}${TRAIN_ARGS:+ $TRAIN_ARGS}" > "$ship/command.txt"
 done
