@@ -3,8 +3,8 @@
 # 512-256-128-64), same depth per octave. Widths timed with bench/train_step.py (issue 21:
 # LFG step ~2.2x, HFG ~4.9x the 32^3 cpu profile's). Lengths, part floor,
 # weight averaging, truncation and precision are chosen by equal-budget comparisons (docs/data.md,
-# "Choosing the 64^3 profile"). Not yet the default: its
-# nine models are still to be trained.
+# "Choosing the 64^3 profile"). Its nine models are shipped (checkpoints/cpu64/,
+# checkpoints/train_all.sh cpu64 retrains them); not yet the default of the figures.
 data:
   resolution: 64
   # >= 100 held-out test shapes per class (split 0.8 / 0.1 / 0.1).
