@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from scipy.spatial import cKDTree
 
 from conftest import sphere_sdf
 from paper_repro import metrics as M
@@ -252,6 +253,117 @@ def test_novelty_on_surface_points_and_as_the_chamfer_matrix():
     np.testing.assert_allclose(torch_d, floor, rtol=1e-4)
     with pytest.raises(ValueError):
         M.nearest_training_chamfer(resampled, training[:0])
+
+
+def _brute_nearest(samples, training) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest training set by the full KD-tree matrix: row minimum, first on ties."""
+    d = M.pairwise_chamfer(samples, training, backend="kdtree")
+    index = d.argmin(axis=1) if len(d) else np.zeros(0, dtype=np.int64)
+    return d[np.arange(len(d)), index], index
+
+
+def _surfaces(rng: np.random.Generator, n: int, p: int) -> np.ndarray:
+    """(n, p, 3) float64 points on the surfaces of random ellipsoids (one shape per set),
+    much alike: centres within 0.1, semi-axes in [0.3, 0.5]."""
+    direction = rng.normal(size=(n, p, 3))
+    direction /= np.linalg.norm(direction, axis=2, keepdims=True)
+    return direction * rng.uniform(0.3, 0.5, size=(n, 1, 3)) + rng.uniform(-0.1, 0.1, size=(n, 1, 3))
+
+
+def _novelty_cases():
+    rng = np.random.default_rng(11)
+    # Random clouds, different point counts, and sets smaller than the search's clusters.
+    yield "random", _clouds(rng, 5, p=300), _clouds(rng, 40, p=200)
+    yield "few points", _clouds(rng, 4, p=9), _clouds(rng, 12, p=50)
+    yield "one and one", _clouds(rng, 1, p=64), _clouds(rng, 1, p=80)
+    # Alike shapes; among the training sets exact copies of a sample (three of them and one
+    # in shuffled point order: all at distance 0, the first must win), near-copies a hair
+    # apart (near-ties that no bound separates) and two equal arrays (an exact tie).
+    samples = _surfaces(rng, 6, 300)
+    training = _surfaces(rng, 60, 300)
+    training[[7, 19, 33]] = samples[0]
+    training[41] = samples[0][rng.permutation(300)]
+    training[5] = samples[1] + rng.normal(scale=2e-4, size=(300, 3))
+    training[50] = samples[1] + rng.normal(scale=1e-4, size=(300, 3))
+    training[[8, 9]] = samples[2] + 1e-12
+    training[12] = samples[3] + 1e-9
+    training[13] = samples[3] + 1e-9 * (1 + 1e-7)
+    yield "copies and near-copies", samples, training
+    # The same with more points in the samples: the copies are parts of them.
+    more = _surfaces(rng, 3, 500)
+    parts = _surfaces(rng, 30, 300)
+    parts[[4, 6]] = more[0][:300]
+    parts[10] = more[0][200:]
+    parts[11] = more[1][rng.permutation(500)[:300]] + 1e-7
+    yield "parts of samples", more, parts
+    yield "float32 tensors", torch.tensor(samples[:3], dtype=torch.float32), torch.tensor(training, dtype=torch.float32)
+    yield "no samples", samples[:0], training
+
+
+@pytest.mark.parametrize("name, samples, training", list(_novelty_cases()),
+                         ids=lambda v: v if isinstance(v, str) else "")
+def test_nearest_training_chamfer_is_the_brute_force_bit_for_bit(name, samples, training):
+    distance, index = M.nearest_training_chamfer(samples, training)
+    expected_distance, expected_index = _brute_nearest(samples, training)
+    assert distance.dtype == np.float64 and index.dtype == np.int64
+    assert distance.shape == index.shape == (len(samples),)
+    np.testing.assert_array_equal(index, expected_index)
+    assert distance.tobytes() == np.asarray(expected_distance, dtype=np.float64).tobytes()
+    if name == "copies and near-copies":
+        np.testing.assert_array_equal(index[:3], [7, 50, 8])
+        assert distance[0] == 0.0
+
+
+@pytest.mark.parametrize("first, second", [(4, 9), (9, 4)])
+def test_nearest_training_chamfer_ties_go_to_the_first_index(first, second):
+    # CD(X, X + t) and CD(X, X - t) are the same two means, swapped. With coordinates on a
+    # 1/128 grid every distance and sum is exact, so the two tie bit for bit in any point
+    # order; shuffled, the two sets get other centres in the search, and so other
+    # estimates: with the pair placed both ways round, one placement has the search meet
+    # the later index first. The smaller index must win either way.
+    rng = np.random.default_rng(13)
+    sample = rng.integers(0, 64, size=(1, 200, 3)) / 64.0
+    training = rng.integers(0, 64, size=(12, 200, 3)) / 64.0 + [4.0, 0.0, 0.0]  # far off
+    t = np.array([7.0, 2.0, 0.0]) / 128.0
+    training[first] = (sample[0] + t)[rng.permutation(200)]
+    training[second] = (sample[0] - t)[rng.permutation(200)]
+    d = M.pairwise_chamfer(sample, training, backend="kdtree")[0]
+    assert d[4] == d[9] and d.argmin() == 4  # the construction: an exact tie, the best
+    distance, index = M.nearest_training_chamfer(sample, training)
+    assert index[0] == 4 and distance[0] == d[4]
+
+
+def test_triangle_bound_stays_below_the_distance():
+    # The search's per-point bound max(0, d(c) - |p - c|)^2 of d(p)^2: below it everywhere,
+    # and within rounding of it where p lies between c and its nearest point (tight case).
+    rng = np.random.default_rng(14)
+    y = rng.normal(size=(500, 3))
+    tree = cKDTree(y)
+    c = rng.normal(size=(2000, 3)) * 2.0
+    p = c + rng.normal(scale=0.3, size=c.shape)
+    d_c, nearest = tree.query(c)
+    s = rng.uniform(0.0, 1.0, size=(len(c), 1))
+    p_line = c + s * (y[nearest] - c)  # on the segment from c to its nearest point
+    for q in (p, p_line):
+        bound = chamfer._gaps(d_c, np.linalg.norm(q - c, axis=1))
+        actual = tree.query(q)[0] ** 2
+        assert np.all(bound <= actual)
+    assert np.allclose(bound, actual, rtol=1e-9, atol=1e-12)
+
+
+def test_nearest_training_search_prunes_on_surface_points():
+    # On sets of many points the search computes few candidates in full and queries a
+    # fraction of the brute force's points; the answer stays the brute force's.
+    rng = np.random.default_rng(12)
+    samples, training = _surfaces(rng, 3, 1024), _surfaces(rng, 50, 1024)
+    counts: dict = {}
+    distance, index = chamfer._nearest_chamfer_kdtree(samples, training, counts)
+    expected_distance, expected_index = _brute_nearest(samples, training)
+    np.testing.assert_array_equal(index, expected_index)
+    np.testing.assert_array_equal(distance, expected_distance)
+    assert counts["brute_point_queries"] == 3 * 50 * 2048
+    assert counts["point_queries"] < 0.5 * counts["brute_point_queries"]
+    assert 3 <= counts["full"] < 3 * 50 / 2
 
 
 # ---- bootstrap --------------------------------------------------------------------------

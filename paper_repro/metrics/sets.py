@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from .chamfer import pairwise_chamfer
+from .chamfer import _backend, _float64_sets, _nearest_chamfer_kdtree, pairwise_chamfer
 from .stats import ConfidenceInterval, bootstrap_ci
 
 __all__ = [
@@ -213,9 +213,26 @@ def nearest_training_chamfer(samples, training, **kwargs) -> tuple[np.ndarray, n
     surface (0 for the very same points); held-out real shapes measured the same way give the
     distance a new shape of the class typically has from the training set.
 
+    On the CPU (the ``"kdtree"`` backend) the nearest shape is found by an exact branch and
+    bound, not the full ``(N, T)`` matrix. Each point set is cut into 32 clusters around
+    farthest-point centres. For every candidate the centres' nearest-neighbour distances are
+    computed both ways; with the triangle inequality for the other points they give a lower
+    bound and an estimate of its distance. The candidate of best estimate is computed in
+    full; every other candidate whose bound does not exceed the best distance so far is
+    refined, a few clusters at a time, and dropped once its bound exceeds it (by a relative
+    slack of 1e-9, far above float rounding, so ties and near-ties are always computed in
+    full); the survivors are computed in full. The result is exactly that of
+    ``pairwise_chamfer(samples, training, backend="kdtree")`` followed by the row minimum:
+    the same float64 distance bit for bit (a full candidate's nearest-neighbour distances and
+    their sums are the brute force's own), the same index (the first on ties), from about
+    3 % of its nearest-neighbour queries on surface points of 64^3 shapes
+    (``bench/novelty.py``; the algorithm is ``_nearest_chamfer_kdtree`` in
+    :mod:`paper_repro.metrics.chamfer`). The ``"torch"`` backend (another device) takes the
+    row minimum of :func:`~paper_repro.metrics.chamfer.pairwise_chamfer`.
+
     Parameters
     ----------
-    samples : (N, P, 3) point sets, world frame.
+    samples : (N, P, 3) point sets, world frame; N may be 0.
     training : (T, Q, 3) point sets of the training shapes, T >= 1.
     **kwargs
         As :func:`~paper_repro.metrics.chamfer.pairwise_chamfer` (``device``, ``backend``, ...).
@@ -227,6 +244,9 @@ def nearest_training_chamfer(samples, training, **kwargs) -> tuple[np.ndarray, n
     """
     if len(training) == 0:
         raise ValueError("nearest_training_chamfer needs at least one training shape")
+    backend, _ = _backend(samples, kwargs.get("device"), kwargs.get("backend", "auto"))
+    if backend == "kdtree" and set(kwargs) <= {"chunk", "device", "backend"}:
+        return _nearest_chamfer_kdtree(_float64_sets(samples), _float64_sets(training))
     d = pairwise_chamfer(samples, training, **kwargs)
     d = d.cpu().numpy() if isinstance(d, torch.Tensor) else np.asarray(d)
     index = d.argmin(axis=1) if d.shape[0] else np.zeros(0, dtype=np.int64)
