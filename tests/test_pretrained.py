@@ -35,10 +35,8 @@ from paper_repro.training import (
 )
 
 SHIPPED = [(category, kind) for category in CATEGORIES for kind in KINDS]
-#: Every shipped model, by profile: all nine of ``cpu``; of ``cpu64`` the ones trained so far
-#: (README, "Profiles").
-SHIPPED_BY_PROFILE = ([("cpu", c, k) for c, k in SHIPPED] + [("cpu64", "chair", k) for k in KINDS]
-                      + [("cpu64", "table", k) for k in ("hfg", "voxel")] + [("cpu64", "car", k) for k in KINDS])
+#: Every shipped model, by profile: all nine of ``cpu`` and of ``cpu64`` (README, "Profiles").
+SHIPPED_BY_PROFILE = [(name, c, k) for name in ("cpu", "cpu64") for c, k in SHIPPED]
 
 
 def config_header(path) -> dict[str, str]:

@@ -1,0 +1,75 @@
+# kind: lfg
+# category: table
+# manifest_hash: 172a206579601ac11584d001c8ba0853285b19f27af18c539178c06b55e6f1f3
+# git_rev: 1ec8013586efb7d8add77a5f719302ed1edad86a+dirty
+# seed: 0
+name: cpu64
+data:
+  source: procedural
+  resolution: 64
+  count: 1200
+  padding: 0.05
+  truncation: 0.0625
+  sdf_band: 0.125
+  split:
+  - 0.8
+  - 0.1
+  - 0.1
+  seed: 0
+  min_part_voxels: 4.0
+  sdf_mode: boundary
+spectral:
+  cutoff: 8
+  mask: box
+lfg:
+  z_dim: 200
+  channels:
+  - 128
+  - 64
+  - 32
+  - 16
+  kernel_size: 5
+hfg:
+  base_channels: 16
+  max_channels: 128
+  depth: 4
+  kernel_size: 4
+  dropout: 0.0
+  disc_channels: 16
+  disc_layers: 3
+voxel:
+  z_dim: 200
+  channels:
+  - 128
+  - 64
+  - 32
+  - 16
+  kernel_size: 4
+train:
+  batch_size: 16
+  steps: 1600
+  lr_g: 0.0025
+  lr_d: 0.001
+  beta1: 0.5
+  beta2: 0.999
+  d_skip_accuracy: 0.8
+  l1_lambda: 100.0
+  instance_noise: 0.1
+  label_smoothing: 0.1
+  ema_decay: 0.999
+  precision: bfloat16
+  checkpoint_every: 200
+  log_every: 10
+  seed: 0
+  num_threads: 1
+voxel_train:
+  batch_size: null
+  lr_g: 0.0025
+  lr_d: 0.001
+  beta1: 0.5
+  d_skip_accuracy: null
+  instance_noise: 0.1
+  label_smoothing: 0.1
+render:
+  size: 512
+  scene_scale: 4
