@@ -207,6 +207,10 @@ class HFGConfig:
     ``base_channels`` is the width of the first U-Net level, doubled per level up to
     ``max_channels``; ``depth`` is the number of stride-2 down-samplings. The PatchGAN has
     ``disc_layers`` stride-2 convolutions of width ``disc_channels`` (doubling).
+    ``disc_high_gain`` multiplies the high part of the pair the PatchGAN sees, ``(low, gain *
+    high)``: the data's high part has about a tenth of the low part's spread (standard deviation
+    0.031 against 0.30 on the 64^3 chairs), so at gain 1 (the paper, which says nothing of it)
+    it reaches the discriminator's first layer ten times weaker than the low part.
     """
 
     base_channels: int = 32
@@ -216,6 +220,7 @@ class HFGConfig:
     dropout: float = 0.0
     disc_channels: int = 32
     disc_layers: int = 3
+    disc_high_gain: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -384,7 +389,7 @@ def _numeric_bounds(p: "Profile"):
         ("hfg.base_channels", h.base_channels, 1, inf, False), ("hfg.max_channels", h.max_channels, h.base_channels, inf, False),
         ("hfg.depth", h.depth, 1, inf, False), ("hfg.kernel_size", h.kernel_size, 1, inf, False),
         ("hfg.dropout", h.dropout, 0.0, 1.0, False), ("hfg.disc_channels", h.disc_channels, 1, inf, False),
-        ("hfg.disc_layers", h.disc_layers, 1, inf, False),
+        ("hfg.disc_layers", h.disc_layers, 1, inf, False), ("hfg.disc_high_gain", h.disc_high_gain, 1e-6, inf, False),
     ]
     rows += [(f"data.split[{i}]", f, 0.0, 1.0, True) for i, f in enumerate(d.split)]
     v = p.voxel_train
@@ -409,7 +414,7 @@ PROFILES = ("smoke", "cpu", "cpu64", "paper")
 #: The profile every entry point uses when none is named: ``paper-repro data / train / sample /
 #: evaluate``, ``python -m paper_repro.notebooks`` (``make figures``) and the notebooks'
 #: ``parameters`` cells (tests/test_notebooks.py checks those literals against it).
-DEFAULT_PROFILE = "cpu"
+DEFAULT_PROFILE = "cpu64"
 
 
 def _coerce(value: Any, tp: Any, key: str) -> Any:

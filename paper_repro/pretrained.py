@@ -18,7 +18,7 @@ Example
 -------
 >>> from paper_repro.config import load_profile
 >>> from paper_repro.pretrained import sampler_for
->>> sampler = sampler_for(load_profile("cpu"), "chair")   # shipped LFG + HFG  # doctest: +SKIP
+>>> sampler = sampler_for(load_profile("cpu64"), "chair")   # shipped LFG + HFG  # doctest: +SKIP
 >>> stages = sampler.sample(4, seed=0)                                       # doctest: +SKIP
 """
 
@@ -71,7 +71,7 @@ def ensure_trained(kind: str, profile: Profile, category: str, *, train: bool = 
     ----------
     kind : ``"lfg"``, ``"hfg"`` or ``"voxel"`` (:data:`paper_repro.kinds.KINDS`).
     profile : the resolved profile (:func:`paper_repro.config.load_profile`); its name
-        (``"smoke"``, ``"cpu"`` or ``"paper"``) names the shipped and the run folders, and a
+        (``"smoke"``, ``"cpu"``, ``"cpu64"`` or ``"paper"``) names the shipped and the run folders, and a
         model trained here trains with it.
     category : one of :data:`~paper_repro.config.CATEGORIES`.
     train : ignore a shipped checkpoint and use (train, resume or reuse) the run folder.

@@ -17,6 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .config import DEFAULT_PROFILE
 from .io import atomic_path, atomic_save_npy, atomic_write_json
 from .locks import make_folder
 from .mesh import MESH_FORMATS, EmptySurfaceError, export_mesh
@@ -29,7 +30,7 @@ from .training import CheckpointNotFoundError
 __all__ = ["MESHABLE_STAGES", "CONTACT_SHEET_NAME", "resolve_checkpoints", "check_outputs", "write_samples", "contact_sheet"]
 
 
-def resolve_checkpoints(category: str, *, profile: str = "cpu", checkpoint: str | os.PathLike | None = None,
+def resolve_checkpoints(category: str, *, profile: str = DEFAULT_PROFILE, checkpoint: str | os.PathLike | None = None,
                         lfg: str | os.PathLike | None = None, hfg: str | os.PathLike | None = None,
                         representation: str = "sdf", use_hfg: bool = True) -> dict[str, Path | None]:
     """Where each model of a run lives: ``{"lfg": ..., "hfg": ...}`` or ``{"voxel": ...}``.

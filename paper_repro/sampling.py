@@ -23,7 +23,7 @@ Mirror symmetry
 Example
 -------
 >>> from paper_repro.paths import checkpoint_dir
->>> lfg, hfg = checkpoint_dir("cpu", "chair", "lfg"), checkpoint_dir("cpu", "chair", "hfg")
+>>> lfg, hfg = checkpoint_dir("cpu64", "chair", "lfg"), checkpoint_dir("cpu64", "chair", "hfg")
 >>> sampler = Sampler.from_checkpoints(lfg, hfg)          # doctest: +SKIP
 >>> stages = sampler.sample(16, seed=0)                  # doctest: +SKIP
 >>> stages.final.shape, stages.final.dtype               # doctest: +SKIP

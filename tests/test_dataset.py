@@ -14,12 +14,12 @@ import pytest
 
 from paper_repro import geometry
 from paper_repro.cli import main
-from paper_repro.config import load_profile
+from paper_repro.config import DEFAULT_PROFILE, load_profile
 from paper_repro.data import build as B
 from paper_repro.data import procedural, shapenet
 from paper_repro.provenance import git_revision
 from paper_repro.data import build_dataset, ensure_dataset, load_manifest, load_split
-from paper_repro.data.plan import SPLITS, assign_split
+from paper_repro.data.plan import SPLITS, assign_split, dataset_folder
 
 R = 16
 
@@ -158,18 +158,19 @@ def test_process_pool_gives_the_same_bytes(tmp_path):
 def test_the_command_builds_in_one_worker_the_same_bytes_as_the_library_in_process(tmp_path, pool_sizes):
     # build_dataset(workers=1) from Python spawns nothing; `paper-repro data --workers 1` runs the
     # shapes in a pool of one worker (so that Ctrl-C stops inside a long shape): same bytes.
+    # (the command at the cpu profile, whose data settings are the library's defaults)
     build(tmp_path / "lib", categories=["chair"], count=3, workers=1)
     assert pool_sizes == []
-    assert main(["data", "--classes", "chair", "--resolution", str(R), "--count", "3", "--workers", "1",
-                 "--no-progress", "--out", str(tmp_path / "cli")]) == 0
+    assert main(["data", "--profile", "cpu", "--classes", "chair", "--resolution", str(R), "--count", "3",
+                 "--workers", "1", "--no-progress", "--out", str(tmp_path / "cli")]) == 0
     assert pool_sizes == [1]  # one pool for the command, not one per shape
     shapes = {p.name: p.read_bytes() for p in sorted((tmp_path / "lib" / "chair" / "shapes").iterdir())}
     assert len(shapes) == 6  # three fields and their records
     assert {p.name: p.read_bytes() for p in sorted((tmp_path / "cli" / "chair" / "shapes").iterdir())} == shapes
     assert tree_bytes(tmp_path / "cli", "chair") == tree_bytes(tmp_path / "lib", "chair")
     # everything already built: the command starts no worker
-    assert main(["data", "--classes", "chair", "--resolution", str(R), "--count", "3", "--workers", "1",
-                 "--no-progress", "--out", str(tmp_path / "cli")]) == 0
+    assert main(["data", "--profile", "cpu", "--classes", "chair", "--resolution", str(R), "--count", "3",
+                 "--workers", "1", "--no-progress", "--out", str(tmp_path / "cli")]) == 0
     assert pool_sizes == [1]
 
 
@@ -233,8 +234,8 @@ def test_interrupted_build_leaves_no_partial_file_and_resumes(tmp_path, monkeypa
 
 def test_killed_command_resumes_to_the_same_bytes(tmp_path):
     ref, out = tmp_path / "ref", tmp_path / "out"
-    args = ["data", "--source", "procedural", "--classes", "chair", "--resolution", "32", "--count", "6",
-            "--workers", "1", "--no-progress"]
+    args = ["data", "--profile", "cpu", "--source", "procedural", "--classes", "chair", "--resolution", "32",
+            "--count", "6", "--workers", "1", "--no-progress"]  # cpu: the library's data defaults
     proc = subprocess.Popen([sys.executable, "-m", "paper_repro"] + args + ["--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     shapes = out / "chair" / "shapes"
@@ -416,13 +417,18 @@ def test_data_command_band_flags(tmp_path, monkeypatch):
     profile's band; a bad band is a user error (exit 2), not a traceback."""
     monkeypatch.setenv("PAPER_REPRO_DATA", str(tmp_path / "data"))
     base = ["data", "--classes", "chair", "--count", "1", "--resolution", str(R), "--workers", "1", "--no-progress"]
-    assert main(base + ["--band", "0.125"]) == 0
+    assert main(base + ["--profile", "cpu", "--band", "0.125"]) == 0  # cpu: no band, the default part floor
     banded = tmp_path / "data" / "procedural" / f"r{R}-band0.125"
     assert load_manifest(banded, "chair")["build"]["sdf_band"] == 0.125
     assert np.abs(load_split(banded, "chair", "all")).max() == np.float32(0.125)
     assert main(base + ["--profile", "paper", "--exact"]) == 0  # paper's band 0.125, overridden
     assert "sdf_band" not in load_manifest(tmp_path / "data" / "procedural" / f"r{R}", "chair")["build"]
     assert main(base + ["--band", "-1", "--out", str(tmp_path / "bad")]) == 2
+    # the default profile's band names the folder when neither flag is given
+    assert main(base) == 0
+    default = load_profile(DEFAULT_PROFILE).data
+    assert load_manifest(dataset_folder("procedural", R, tmp_path / "data", default.sdf_band, default.min_part_voxels),
+                         "chair")["build"]["sdf_band"] == default.sdf_band
 
 
 def test_a_thicker_part_floor_is_its_own_dataset_with_thicker_parts(tmp_path):

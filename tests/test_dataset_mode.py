@@ -65,8 +65,8 @@ def test_config_modes_are_the_geometry_modes():
 def test_faces_mode_is_its_own_dataset_of_the_distance_to_every_face(tmp_path, soups, monkeypatch):
     data_root = tmp_path / "data"
     monkeypatch.setenv("PAPER_REPRO_DATA", str(data_root))
-    base = ["data", "--source", "meshes", "--meshes", str(soups), "--class", "soups", "--resolution", str(R),
-            "--workers", "1", "--no-progress"]
+    base = ["data", "--profile", "cpu", "--source", "meshes", "--meshes", str(soups), "--class", "soups",
+            "--resolution", str(R), "--workers", "1", "--no-progress"]  # cpu: exact, no band
     assert main(base) == 0
     assert main(base + ["--sdf-mode", "faces"]) == 0
     exact, faces = data_root / "meshes" / f"r{R}", data_root / "meshes" / f"r{R}-faces"

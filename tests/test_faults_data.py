@@ -20,6 +20,8 @@ import pytest
 
 from paper_repro import paths
 from paper_repro.cli import main
+from paper_repro.config import DEFAULT_PROFILE, load_profile
+from paper_repro.data.plan import dataset_folder
 from paper_repro.data import build as B
 from paper_repro.data import procedural
 from paper_repro.data.dataset import DatasetError, load_manifest, load_split
@@ -220,7 +222,7 @@ def test_bad_arguments_are_one_line_errors_and_write_nothing(tmp_path, capsys, e
     assert not out.exists() or not any(out.rglob("*.npy"))
 
 
-def test_bare_data_builds_the_cpu_profile_and_says_so(monkeypatch, capsys):
+def test_bare_data_builds_the_default_profile_and_says_so(monkeypatch, capsys):
     seen = {}
 
     def fake_build(source, classes, resolution, count, out, **kw):
@@ -229,10 +231,11 @@ def test_bare_data_builds_the_cpu_profile_and_says_so(monkeypatch, capsys):
 
     monkeypatch.setattr(B, "build_dataset", fake_build)
     assert main(["data", "--no-progress"]) == 0
-    cpu = __import__("paper_repro.config", fromlist=["load_profile"]).load_profile("cpu").data
-    assert seen == {"source": "procedural", "classes": ["chair", "table", "car"], "resolution": cpu.resolution,
-                    "count": cpu.count, "out": paths.dataset_dir("procedural", cpu.resolution)}
-    assert "cpu profile" in capsys.readouterr().err
+    default = load_profile(DEFAULT_PROFILE).data
+    assert seen == {"source": "procedural", "classes": ["chair", "table", "car"], "resolution": default.resolution,
+                    "count": default.count, "out": dataset_folder("procedural", default.resolution, band=default.sdf_band,
+                                                                  part_voxels=default.min_part_voxels)}
+    assert f"{DEFAULT_PROFILE} profile" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------ one writer, one dataset

@@ -187,8 +187,8 @@ def test_manifests_of_the_wrong_json_type_are_refused_in_one_line(tmp_path, caps
     with pytest.raises(DatasetError, match=str(path).replace("\\", "\\\\")):
         load_split(out, "chair", "all")
     # a build over it treats it as not merged (it is rebuilt from the shape records), no traceback
-    assert main(["data", "--classes", "chair", "--resolution", str(R), "--count", "2", "--workers", "1",
-                 "--no-progress", "--out", str(out)]) == 0
+    assert main(["data", "--profile", "cpu", "--classes", "chair", "--resolution", str(R), "--count", "2",
+                 "--workers", "1", "--no-progress", "--out", str(out)]) == 0  # cpu: the library's data defaults
     assert "Traceback" not in capsys.readouterr().err
     assert load_split(out, "chair", "all").shape == (2, R, R, R)
     assert np.isfinite(np.asarray(load_split(out, "chair", "all"))).all()

@@ -36,6 +36,7 @@ from paper_repro.figures import (
 )
 from paper_repro.geometry import SignComparison
 from paper_repro.paths import RESULTS_DIR, results_path
+from paper_repro.config import DEFAULT_PROFILE
 from paper_repro.render import placeholder_image
 from paper_repro.spectral import split
 from paper_repro.training import LOG_COLUMNS
@@ -186,7 +187,7 @@ def every_figure(tmp_path) -> list[Figure]:
     sdf = sphere_sdf(R)
     low, high = split(sphere_sdf(R) / 0.25, 2)
     renders = [image(64, 64, seed=i) for i in range(4)]
-    stored = json.loads(results_path("cpu", RESULTS_DIR).read_text())  # the committed evaluation
+    stored = json.loads(results_path(DEFAULT_PROFILE, RESULTS_DIR).read_text())  # the committed evaluation
     return [
         field_slices([sdf, -sdf], ["a", "b"]),
         field_slices([sdf], ["a"], symmetric=False),

@@ -283,6 +283,17 @@ def test_patch_discriminator_rejects_unpaired_input():
         d(torch.zeros(1, 1, 16, 16, 16), torch.zeros(1, 16, 16, 16))
 
 
+def test_patch_discriminator_sees_the_high_part_times_its_gain():
+    cfg = load_profile("smoke").hfg
+    torch.manual_seed(0)
+    plain = PatchDiscriminator(cfg).eval()
+    gained = PatchDiscriminator(dataclasses.replace(cfg, disc_high_gain=10.0)).eval()
+    gained.load_state_dict(plain.state_dict())  # same weights, no new parameters
+    low, high = torch.randn(2, 1, 16, 16, 16), 0.03 * torch.randn(2, 1, 16, 16, 16)
+    torch.testing.assert_close(gained(low, high), plain(low, 10.0 * high))
+    assert not torch.allclose(gained(low, high), plain(low, high))
+
+
 # --- determinism, registry ---------------------------------------------------------------------
 
 

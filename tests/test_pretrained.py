@@ -1,4 +1,4 @@
-"""Trained models for the notebooks: the shipped cpu checkpoints as they are committed, and
+"""Trained models for the notebooks: the shipped checkpoints (default profile) as they are committed, and
 :func:`ensure_trained` training, resuming and reusing smoke runs for real."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from paper_repro import pretrained
-from paper_repro.config import CATEGORIES, load_profile, profile_from_dict, profile_to_dict
+from paper_repro.config import CATEGORIES, DEFAULT_PROFILE, load_profile, profile_from_dict, profile_to_dict
 from paper_repro.models import sample_z
 from paper_repro.paths import (
     BUILD_ENV,
@@ -35,8 +35,9 @@ from paper_repro.training import (
 )
 
 SHIPPED = [(category, kind) for category in CATEGORIES for kind in KINDS]
-#: Every shipped model, by profile: all nine of ``cpu`` and of ``cpu64`` (README, "Profiles").
-SHIPPED_BY_PROFILE = [(name, c, k) for name in ("cpu", "cpu64") for c, k in SHIPPED]
+#: Every shipped model, by profile: all nine of ``cpu64``, the default (README, "Profiles"); the
+#: 32^3 ``cpu`` profile ships none (git holds 60 MB of checkpoints at most).
+SHIPPED_BY_PROFILE = [(name, c, k) for name in (DEFAULT_PROFILE,) for c, k in SHIPPED]
 
 
 def config_header(path) -> dict[str, str]:
@@ -77,8 +78,8 @@ def test_shipped_generator_loads_weights_only_with_its_provenance(name, category
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_shipped_generator_runs(kind):
-    g, profile, meta = load_generator(pretrained.shipped_dir("cpu", "chair", kind), kind)
-    assert meta["format"] == WEIGHTS_FORMAT and meta["kind"] == kind and profile.name == "cpu"
+    g, profile, meta = load_generator(pretrained.shipped_dir(DEFAULT_PROFILE, "chair", kind), kind)
+    assert meta["format"] == WEIGHTS_FORMAT and meta["kind"] == kind and profile.name == DEFAULT_PROFILE
     assert not g.training and all(p.dtype == torch.float32 for p in g.parameters())
     r = profile.data.resolution
     if kind == "hfg":
@@ -93,8 +94,8 @@ def test_shipped_generator_runs(kind):
     assert out.std() > 1e-3, "trained weights give a field, not a constant"
 
 
-def test_nothing_is_shipped_for_smoke():
-    assert all(pretrained.shipped_dir("smoke", c, k) is None for c, k in SHIPPED)
+def test_nothing_is_shipped_for_smoke_or_the_32_cubed_cpu_profile():
+    assert all(pretrained.shipped_dir(name, c, k) is None for name in ("smoke", "cpu") for c, k in SHIPPED)
 
 
 # --------------------------------------------------------------------------- trained on demand
@@ -141,7 +142,7 @@ def test_ensure_trained_restarts_a_run_killed_before_its_first_checkpoint(voxel_
 
 def test_ensure_trained_never_replaces_weights_put_there_by_hand(voxel_run):
     voxel_run.mkdir(parents=True)
-    shutil.copy(checkpoint_dir("cpu", "chair", "voxel") / WEIGHTS_NAME, voxel_run / WEIGHTS_NAME)
+    shutil.copy(checkpoint_dir(DEFAULT_PROFILE, "chair", "voxel") / WEIGHTS_NAME, voxel_run / WEIGHTS_NAME)
     before = (voxel_run / WEIGHTS_NAME).read_bytes()
     with pytest.raises(RunExistsError, match="holds a run"):
         pretrained.ensure_trained("voxel", load_profile("smoke"), "chair", progress=False)

@@ -86,3 +86,22 @@ def test_training_curves_add_a_quality_row_when_recorded(tmp_path, capsys):
     assert "COV-CD: reference shapes covered" in titles(fig)
     cov = next(ax for ax in fig.axes if ax.get_title().startswith("COV-CD"))
     assert len(cov.get_lines()) == 1, "only the monitored run has quality curves"
+
+
+def test_the_weight_average_is_drawn_solid_and_the_raw_generator_dashed(tmp_path):
+    from paper_repro.paths import QUALITY_EMA_NAME
+
+    run = write_quality(tmp_path / "a", [(10, 0.25, 0.9), (20, 0.5, 0.75)])
+    averaged = write_quality(tmp_path / "avg", [(10, 0.3, 0.8), (20, 0.6, 0.7)])
+    (averaged / QUALITY_NAME).rename(run / QUALITY_EMA_NAME)
+    fig = quality_curves({"chair": run})
+    cov = next(ax for ax in fig.axes if ax.get_title().startswith("COV-CD"))
+    solid, dashed = cov.get_lines()[:2]
+    assert list(solid.get_ydata()) == [0.3, 0.6] and solid.get_linestyle() == "-", "the average samples"
+    assert list(dashed.get_ydata()) == [0.25, 0.5] and dashed.get_linestyle() == "--"
+    assert solid.get_color() == dashed.get_color()
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend == ["chair", "raw G (solid: weight average)"]
+    # without an average, one solid line per run and no legend entry for it
+    plain = quality_curves({"chair": write_quality(tmp_path / "b", [(10, 0.25, 0.9)])})
+    assert [t.get_text() for t in plain.axes[0].get_legend().get_texts()] == ["chair"]

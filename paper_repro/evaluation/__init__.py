@@ -10,6 +10,8 @@ the metrics on them and times them (:func:`evaluate_rows`);
 (:func:`evaluate`, :func:`load_or_evaluate`). The results are the typed records of
 :mod:`~paper_repro.evaluation.records` (:class:`EvaluationResult`, whose ``to_json()`` is
 ``evaluation.json``). The command line is :mod:`paper_repro.cli.evaluate`.
+:mod:`~paper_repro.evaluation.teacher` measures the HFG alone, on the data's own low parts
+(:func:`teacher_forced_spectrum`).
 
 What is compared
 ----------------
@@ -125,7 +127,7 @@ atomically. ``<out>`` defaults to :func:`paper_repro.paths.results_root`.
 Example
 -------
 >>> from paper_repro.config import load_profile
->>> results = evaluate(load_profile("cpu"), ["chair"], n_boot=200)          # doctest: +SKIP
+>>> results = evaluate(load_profile("cpu64"), ["chair"], n_boot=200)          # doctest: +SKIP
 >>> ci = results.classes["chair"].rows["LFG + HFG"].metrics["one_nna_cd"]  # doctest: +SKIP
 >>> ci.low <= ci.estimate <= ci.high                                      # doctest: +SKIP
 True
@@ -164,8 +166,9 @@ from .report import (
 from .monitor import QUALITY_COLUMNS, SET_COLUMNS, SURFACE_LEVELS, QualityMonitor, read_quality, wholeness
 
 from .novelty import NOVELTY_ROW, novelty_pairs
-from . import loop, measure, monitor, novelty, records, report, rows
+from .teacher import teacher_forced_spectrum
+from . import loop, measure, monitor, novelty, records, report, rows, teacher
 
 #: What the modules export, together.
 __all__ = [*rows.__all__, *measure.__all__, *records.__all__, *report.__all__, *loop.__all__, *monitor.__all__,
-           *novelty.__all__]
+           *novelty.__all__, *teacher.__all__]

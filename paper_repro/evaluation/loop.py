@@ -69,7 +69,7 @@ def evaluate(profile: Profile, categories: Sequence[str] = CATEGORIES, *, n: int
     Parameters
     ----------
     profile : the resolved profile of the dataset and the models
-        (:func:`paper_repro.config.load_profile`; its name, ``"smoke"``, ``"cpu"`` or
+        (:func:`paper_repro.config.load_profile`; its name, ``"smoke"``, ``"cpu"``, ``"cpu64"`` or
         ``"paper"``, names the shipped checkpoints and the output folder).
     categories : classes, each in :data:`~paper_repro.config.CATEGORIES`.
     n : samples per row; default the number of test shapes of each class.

@@ -6,7 +6,9 @@ A run's log is the ``log.csv`` that :mod:`paper_repro.training` writes in its ru
 how whole the samples of fixed latents are and, when the run was monitored against a
 reference split, how well they cover it (COV-CD) and how apart from it they are (1-NNA-CD).
 Only runs trained with the monitor (``paper-repro train``, whose ``--monitor`` is on by default)
-have one; :func:`with_quality` picks those out.
+have one; :func:`with_quality` picks those out. A run with a weight average (``train.ema_decay``)
+also has ``quality_ema.csv``, measured on the same latents: the curves draw it solid, as it is
+the generator that samples (and is shipped), and the raw generator's dashed.
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ from typing import Mapping
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from ..evaluation.monitor import read_quality
-from ..paths import LOG_NAME, QUALITY_NAME
+from ..paths import LOG_NAME, QUALITY_EMA_NAME, QUALITY_NAME
 
 __all__ = ["training_curves", "quality_curves", "with_quality"]
 
@@ -137,34 +140,49 @@ _QUALITY_PANELS = (
 _SET_PANELS = ("cov_cd", "one_nna_cd")
 
 
-def _read_quality_runs(runs: Mapping[str, str | Path]) -> dict[str, list[dict]]:
-    """label -> the rows of its ``quality.csv`` (:func:`~paper_repro.evaluation.monitor.read_quality`)."""
-    return {label: read_quality(_quality_path(p)) for label, p in runs.items()}
+def _read_quality_runs(runs: Mapping[str, str | Path]) -> dict[str, tuple[list[dict], list[dict] | None]]:
+    """label -> (the rows of its ``quality.csv``, the rows of the ``quality_ema.csv`` beside it,
+    the weight average's, or None) (:func:`~paper_repro.evaluation.monitor.read_quality`)."""
+    out = {}
+    for label, p in runs.items():
+        path = _quality_path(p)
+        averaged = path.with_name(QUALITY_EMA_NAME)
+        out[label] = (read_quality(path), read_quality(averaged) if averaged.is_file() else None)
+    return out
 
 
-def _draw_quality(fig, rows: Mapping[str, list[dict]], colors: Mapping[str, str] | None = None) -> None:
-    """The quality panels of ``rows`` (label -> quality rows) on ``fig`` (a Figure or SubFigure):
-    one line per run (in ``colors[label]``, default the colour cycle), finite values only; the
-    set-metric panels only where some run has one."""
+def _draw_quality(fig, rows: Mapping[str, tuple[list[dict], list[dict] | None]],
+                  colors: Mapping[str, str] | None = None) -> None:
+    """The quality panels of ``rows`` (label -> (raw rows, weight-average rows or None)) on
+    ``fig`` (a Figure or SubFigure): one solid line per run (in ``colors[label]``, default the
+    colour cycle) for the generator that samples (the weight average where the run kept one,
+    its raw generator then dashed beside it), finite values only; the set-metric panels only
+    where some run has one."""
     def values(run: list[dict], key: str) -> tuple[list[int], list[float]]:
         pts = [(r["step"], r[key]) for r in run if np.isfinite(r.get(key, np.nan))]
         return [p[0] for p in pts], [p[1] for p in pts]
 
     panels = [p for p in _QUALITY_PANELS
-              if p[0] not in _SET_PANELS or any(values(run, p[0])[0] for run in rows.values())]
+              if p[0] not in _SET_PANELS or any(values(run, p[0])[0] for pair in rows.values()
+                                                for run in pair if run is not None)]
     axes = fig.subplots(1, len(panels))
     colors = colors or {label: f"C{i}" for i, label in enumerate(rows)}
-    for label, run in rows.items():
+    for label, (raw, averaged) in rows.items():
         for ax, (key, _, _) in zip(axes, panels):
-            steps, ys = values(run, key)
-            ax.plot(steps, ys, marker=".", label=label, color=colors[label])
+            ax.plot(*values(raw if averaged is None else averaged, key), marker=".", label=label, color=colors[label])
+            if averaged is not None:
+                ax.plot(*values(raw, key), ls="--", lw=0.9, alpha=0.7, color=colors[label])
     for ax, (_, name, ref) in zip(axes, panels):
         ax.set_title(name, fontsize=10)
         ax.set_xlabel("generator step")
         ax.set_ylim(-0.02, 1.02)
         if ref is not None:
             ax.axhline(ref, color="grey", ls="--", lw=0.8)
-    axes[0].legend(fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    if any(averaged is not None for _, averaged in rows.values()):
+        handles.append(Line2D([], [], color="grey", ls="--", lw=0.9))
+        labels.append("raw G (solid: weight average)")
+    axes[0].legend(handles, labels, fontsize=8)
 
 
 def quality_curves(runs: Mapping[str, str | Path], *, title: str | None = None) -> Figure:

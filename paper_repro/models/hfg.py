@@ -84,7 +84,7 @@ class HFGenerator(nn.Module):
 class PatchDiscriminator(nn.Module):
     """``(low, high)`` pairs ``(B, 1, R, R, R)`` each -> patch logits ``(B, 1, r, r, r)``.
 
-    The pair is concatenated to ``(B, 2, R, R, R)``, then ``cfg.disc_layers`` stride-2
+    The pair ``(low, cfg.disc_high_gain * high)`` is concatenated to ``(B, 2, R, R, R)``, then ``cfg.disc_layers`` stride-2
     Conv3d (kernel ``cfg.kernel_size``, widths ``disc_channels * 2^i``) with LeakyReLU(0.2) and
     BatchNorm on all but the first, then a stride-1 ``3^3`` convolution (padding 1) to one
     channel: one raw logit per patch, ``r = R / 2^disc_layers``. With the paper defaults
@@ -105,5 +105,5 @@ class PatchDiscriminator(nn.Module):
         """``low``, ``high`` (B, 1, R, R, R) -> (B, 1, R / 2^L, R / 2^L, R / 2^L) logits."""
         _check_fields(low, "low-frequency")
         _check_fields(high, "high-frequency")
-        x = torch.cat([low, high], dim=1)  # (B, 2, R, R, R)
+        x = torch.cat([low, self.cfg.disc_high_gain * high], dim=1)  # (B, 2, R, R, R)
         return self.logit(self.downs(x))  # (B, 1, r, r, r)

@@ -21,7 +21,7 @@ Example
 -------
 >>> from paper_repro.config import load_profile
 >>> from paper_repro.training import train
->>> result = train("lfg", load_profile("cpu"), "chair", "runs/lfg-chair")  # doctest: +SKIP
+>>> result = train("lfg", load_profile("cpu64"), "chair", "runs/lfg-chair")  # doctest: +SKIP
 >>> result.checkpoint                                                  # doctest: +SKIP
 PosixPath('runs/lfg-chair/checkpoint.pt')
 """
