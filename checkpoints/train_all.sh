@@ -28,9 +28,9 @@ default_order="chair:lfg chair:hfg table:lfg car:lfg chair:voxel table:hfg car:h
 table:hfg:1500 car:hfg:1500 table:voxel:1000 car:voxel:1000"
 # cpu64 (docs/data.md, "Choosing the 64^3 profile"): the table LFG with the voxel baseline's
 # optimiser settings (with the paper's rates it collapsed), lengths from the monitor.
-[ "$profile" = cpu64 ] && default_order="chair:lfg:2000 chair:hfg:1500 \
+[ "$profile" = cpu64 ] && default_order="chair:lfg:2000 chair:hfg:1000 \
 table:lfg:1600:train.lr_g=2.5e-3,train.lr_d=1e-3,train.label_smoothing=0.1,train.instance_noise=0.1 \
-car:lfg:1200 chair:voxel:1000 table:hfg:1200 car:hfg:1200 table:voxel:800 car:voxel:800"
+car:lfg:1200 chair:voxel:1000 table:hfg:1000 car:hfg:1000 table:voxel:800 car:voxel:800"
 order=${TRAIN_ORDER:-$default_order}
 # TRAIN_ARGS: more arguments for every run, recorded in command.txt, e.g. "--set
 # train.num_threads=1" for two chains side by side on a 2-core machine (a speed setting: it

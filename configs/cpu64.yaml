@@ -30,6 +30,10 @@ hfg:
   depth: 4
   disc_channels: 16
   disc_layers: 3
+  # The PatchGAN sees (low, 10 * high): the high part's spread is a tenth of the low part's.
+  # At gain 1 (the paper's pair as it is) the HFG's power from |k| = 18 to 32 was a fifth to a
+  # third of the data's; at 10, a half to two thirds (equal-budget chair HFGs, docs/evaluation.md).
+  disc_high_gain: 10.0
 voxel_train:
   # As the cpu profile (README "Where we differ"): D 1e-3, label smoothing, instance noise.
   lr_d: 1.0e-3

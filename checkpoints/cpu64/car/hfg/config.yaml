@@ -1,7 +1,7 @@
 # kind: hfg
 # category: car
 # manifest_hash: 9ce4412519d221a56394a718dda17853097d0f3c026ab19cfed19f4927fe0702
-# git_rev: 290ed7e3aa1dae44c766303aecfe4c2cb066593e+dirty
+# git_rev: 01910fd14e23213dfbe95d058558dc7c23e989c2+dirty
 # seed: 0
 name: cpu64
 data:
@@ -37,6 +37,7 @@ hfg:
   dropout: 0.0
   disc_channels: 16
   disc_layers: 3
+  disc_high_gain: 10.0
 voxel:
   z_dim: 200
   channels:
@@ -47,7 +48,7 @@ voxel:
   kernel_size: 4
 train:
   batch_size: 16
-  steps: 1200
+  steps: 1000
   lr_g: 0.0005
   lr_d: 0.0002
   beta1: 0.5

@@ -1,7 +1,7 @@
 # kind: hfg
 # category: chair
-# manifest_hash: ddf607c66bd6998b1b1ff69ce246849aeb899c326dbf6884de43ea549d064790
-# git_rev: b11b8e669646588cb4a5e968a513b001ad7d65cc
+# manifest_hash: 399904628149899164b4e36f71da76cf492ad64e183552980b05003ef8b12c68
+# git_rev: 01910fd14e23213dfbe95d058558dc7c23e989c2+dirty
 # seed: 0
 name: cpu64
 data:
@@ -17,6 +17,7 @@ data:
   - 0.1
   seed: 0
   min_part_voxels: 4.0
+  sdf_mode: boundary
 spectral:
   cutoff: 8
   mask: box
@@ -36,6 +37,7 @@ hfg:
   dropout: 0.0
   disc_channels: 16
   disc_layers: 3
+  disc_high_gain: 10.0
 voxel:
   z_dim: 200
   channels:
@@ -46,7 +48,7 @@ voxel:
   kernel_size: 4
 train:
   batch_size: 16
-  steps: 1500
+  steps: 1000
   lr_g: 0.0005
   lr_d: 0.0002
   beta1: 0.5

@@ -1,7 +1,7 @@
 # kind: hfg
 # category: table
 # manifest_hash: 172a206579601ac11584d001c8ba0853285b19f27af18c539178c06b55e6f1f3
-# git_rev: 45b6fef75da809f8a9fefb8e1392a7a9295fac89+dirty
+# git_rev: 01910fd14e23213dfbe95d058558dc7c23e989c2+dirty
 # seed: 0
 name: cpu64
 data:
@@ -37,6 +37,7 @@ hfg:
   dropout: 0.0
   disc_channels: 16
   disc_layers: 3
+  disc_high_gain: 10.0
 voxel:
   z_dim: 200
   channels:
@@ -47,7 +48,7 @@ voxel:
   kernel_size: 4
 train:
   batch_size: 16
-  steps: 1200
+  steps: 1000
   lr_g: 0.0005
   lr_d: 0.0002
   beta1: 0.5
