@@ -392,8 +392,8 @@ def test_intervals_hold_the_estimate_and_respect_bounds():
     assert ci["high"] - ci["estimate"] > ci["estimate"] - ci["low"], "the mean of a right-skewed sample"
     median = M.per_sample_interval(np.append(values, np.nan), n_boot=300, seed=0, reduce=np.median)
     assert median["estimate"] == pytest.approx(np.median(values)) and median["n"] == 60  # NaN left out
-    # Ends are clipped to the bounds and never cross the estimate; the median is not used any more.
-    out = M.centred_interval(0.95, 0.97, 1.2, 0.02, median=0.5, sizes=(10, 12), bounds=(0.0, 1.0))
+    # Ends are clipped to the bounds and never cross the estimate.
+    out = M.centred_interval(0.95, 0.97, 1.2, 0.02, sizes=(10, 12), bounds=(0.0, 1.0))
     assert out == {"estimate": 0.95, "low": 0.95, "high": 1.0, "std": 0.02, "n": 10, "n_reference": 12}
     assert M.per_sample_interval(np.ones(8), n_boot=50, seed=0) == {"estimate": 1.0, "low": 1.0, "high": 1.0,
                                                                      "std": 0.0, "n": 8}

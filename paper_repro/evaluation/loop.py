@@ -27,6 +27,7 @@ from ..io import atomic_write_json, atomic_write_text
 from ..paths import EVALUATION_MD, results_path
 from ..pretrained import shipped_dir
 from ..provenance import git_revision
+from ..metrics.stats import INTERVAL
 from ..timing import Timings
 from .measure import MESH_SETTINGS, VOXEL_THRESHOLD, evaluate_rows
 from .records import ClassResult, EvaluationResult, Settings
@@ -110,7 +111,7 @@ def evaluate(profile: Profile, categories: Sequence[str] = CATEGORIES, *, n: int
         settings = Settings(profile=profile.name, categories=tuple(categories), n=n, points=points, seed=seed,
                             n_boot=n_boot, alpha=0.05, device=str(device), train=train, mesh_settings=MESH_SETTINGS,
                             voxel_threshold=VOXEL_THRESHOLD, whole_share=WHOLE_SHARE,
-                            interval="percentile bootstrap, shifted so the replicates' median is the estimate")
+                            interval=INTERVAL)
         classes = {category: _evaluate_class(profile, category, settings, progress) for category in categories}
     results = EvaluationResult(
         format=FORMAT, settings=settings, profile=profile_to_dict(profile), git_revision=git_revision(), rows=ROWS,

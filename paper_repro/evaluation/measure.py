@@ -47,19 +47,12 @@ def _bounds(key: str) -> tuple[float, float]:
 
 # =========================================================================== intervals
 def _set_intervals(distances: metrics.PointSetDistances, n_boot: int, seed: int) -> dict[str, dict]:
-    """MMD, COV and 1-NNA intervals from the library's bootstrap, median-centred.
-
-    The median comes from a second pass with ``alpha=1`` (quantile 0.5 at both ends) over the
-    same resamples (same seed).
-    """
+    """MMD, COV and 1-NNA intervals from the library's bootstrap (:data:`~paper_repro.metrics.stats.METHOD`)."""
     cis = metrics.bootstrap_point_set_metrics(distances, n_boot=n_boot, seed=seed)
-    medians = metrics.bootstrap_point_set_metrics(distances, n_boot=n_boot, seed=seed, alpha=1.0)
     sizes = distances.gen_ref.shape
-    return {k: centred_interval(ci.estimate, ci.low, ci.high, ci.std, medians[k].low, sizes, _bounds(k))
-            for k, ci in cis.items()}
+    return {k: centred_interval(ci.estimate, ci.low, ci.high, ci.std, sizes, _bounds(k)) for k, ci in cis.items()}
 
 
-# =========================================================================== surfaces
 def _meshes(fields: np.ndarray, representation: str) -> list:
     """One mesh per field; an empty one (``metadata["empty"]``) where there is no surface."""
     if representation == "voxel":

@@ -154,7 +154,7 @@ def _by_axis(statistic):
     return call
 
 
-def centred_interval(estimate: float, low: float, high: float, std: float, median: float,
+def centred_interval(estimate: float, low: float, high: float, std: float,
                      sizes: Sequence[int], bounds: tuple[float, float] = UNBOUNDED) -> dict:
     """One interval as ``evaluation.json`` stores it: its ends clipped to ``bounds`` and
     holding the estimate.
@@ -163,9 +163,6 @@ def centred_interval(estimate: float, low: float, high: float, std: float, media
     ----------
     estimate, low, high, std : the statistic, its interval and bootstrap standard error (as
         :class:`ConfidenceInterval`).
-    median : ignored. The interval used to be shifted so that the replicates' median sat on
-        the estimate; BCa corrects that bias itself (see the module docstring). Kept so that
-        callers do not change.
     sizes : numbers resampled: ``(n,)`` samples, or ``(n, n_reference)``.
     bounds : the statistic's range.
 
@@ -174,7 +171,6 @@ def centred_interval(estimate: float, low: float, high: float, std: float, media
     dict ``estimate``, ``low``, ``high``, ``std`` (floats), ``n`` and, for two sizes,
     ``n_reference`` (ints).
     """
-    del median
     lo, hi = bounds
     out = {
         "estimate": float(estimate),
@@ -199,7 +195,7 @@ def centred_bootstrap_interval(statistic: Callable[..., float], sizes: Sequence[
     if not math.isfinite(float(statistic(*(np.arange(s) for s in sizes)))):
         return None
     ci = bootstrap_ci(statistic, sizes, n_boot=n_boot, seed=seed, alpha=alpha)
-    return centred_interval(ci.estimate, ci.low, ci.high, ci.std, ci.estimate, sizes, bounds)
+    return centred_interval(ci.estimate, ci.low, ci.high, ci.std, sizes, bounds)
 
 
 def per_sample_interval(values, n_boot: int, seed: int, bounds: tuple[float, float] = UNBOUNDED,
