@@ -451,3 +451,20 @@ def test_a_thicker_part_floor_is_its_own_dataset_with_thicker_parts(tmp_path):
         build(d4, categories=["chair"], count=3)
     with pytest.raises(ValueError, match="part-voxels must be in"):
         build(tmp_path / "bad", categories=["chair"], count=3, part_voxels=0.0)
+
+
+def test_an_interrupted_build_removes_the_temp_files_its_stopped_workers_left(tmp_path, monkeypatch):
+    # A worker stopped mid-write (Ctrl-C, then SIGKILL after the grace) leaves its temp file;
+    # the build removes it before it lets the interrupt through, still holding the lock.
+    out = tmp_path / "ds"
+    left = out / "chair" / "shapes" / ".00000.npy.abc123.tmp"
+
+    def interrupted(*args, **kwargs):
+        left.parent.mkdir(parents=True, exist_ok=True)
+        left.write_bytes(b"half a field")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(B, "_build_locked", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        build(out, categories=["chair"], count=2)
+    assert left.parent.is_dir() and not left.exists()

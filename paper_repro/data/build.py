@@ -482,7 +482,15 @@ def build_dataset(
             check_folder(plan, overwrite)
             if shard_n == 1:
                 _remove_debris(plan.class_dir)  # concurrent shards may own temp files
-        reports = _build_locked(plans, shard_i, shard_n, workers, progress, isolate)
+        try:
+            reports = _build_locked(plans, shard_i, shard_n, workers, progress, isolate)
+        except BaseException:
+            # Ctrl-C or a failure: the workers are stopped by now (parallel.job_pool), so a
+            # temporary file one of them was writing has no owner; still under the lock.
+            if shard_n == 1:
+                for plan in plans:
+                    _remove_debris(plan.class_dir)
+            raise
     return BuildReport(out_dir=out_dir, classes=reports, seconds=time.perf_counter() - start)
 
 
