@@ -7,7 +7,7 @@
 # The runs build and read their 480-chair data under their own data root, so they never touch
 # the 1200-shape dataset the shipped models train on.
 #   checkpoints/compare64.sh NAME [STEPS]
-#   NAME: p2t2 | p4t2 | p4t4 | p4t2bf | p4t4bf | p4t2bfb32
+#   NAME: p2t2 | p4t2 | p4t4 | p4t2bf | p4t4bf | p4t2bfb32 | p4t4bfb32
 set -euo pipefail
 cd "$(dirname "$0")/.."
 name=$1
@@ -26,6 +26,7 @@ case $name in
   p4t2bf) extra=("${bf[@]}") ;;
   p4t4bf) extra=("${t4[@]}" "${bf[@]}") ;;
   p4t2bfb32) extra=("${bf[@]}" --set train.batch_size=32); steps=$((steps / 2)) ;;  # batch 32, same samples seen
+  p4t4bfb32) extra=("${t4[@]}" "${bf[@]}" --set train.batch_size=32); steps=$((steps / 2)) ;;  # the profile's, batch 32
   *) echo "unknown comparison $name" >&2; exit 2 ;;
 esac
 out="$runs/$name"
