@@ -24,10 +24,10 @@ from ..config import CATEGORIES, Profile, profile_to_dict
 from ..data import ensure_dataset, load_manifest, load_split
 from ..errors import ReproError
 from ..io import atomic_write_json, atomic_write_text
+from ..metrics import INTERVAL
 from ..paths import EVALUATION_MD, results_path
 from ..pretrained import shipped_dir
 from ..provenance import git_revision
-from ..metrics.stats import INTERVAL
 from ..timing import Timings
 from .measure import MESH_SETTINGS, VOXEL_THRESHOLD, evaluate_rows
 from .records import ClassResult, EvaluationResult, Settings

@@ -53,6 +53,7 @@ def _set_intervals(distances: metrics.PointSetDistances, n_boot: int, seed: int)
     return {k: centred_interval(ci.estimate, ci.low, ci.high, ci.std, sizes, _bounds(k)) for k, ci in cis.items()}
 
 
+# =========================================================================== surfaces
 def _meshes(fields: np.ndarray, representation: str) -> list:
     """One mesh per field; an empty one (``metadata["empty"]``) where there is no surface."""
     if representation == "voxel":

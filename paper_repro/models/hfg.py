@@ -84,11 +84,11 @@ class HFGenerator(nn.Module):
 class PatchDiscriminator(nn.Module):
     """``(low, high)`` pairs ``(B, 1, R, R, R)`` each -> patch logits ``(B, 1, r, r, r)``.
 
-    The pair ``(low, cfg.disc_high_gain * high)`` is concatenated to ``(B, 2, R, R, R)``, then ``cfg.disc_layers`` stride-2
-    Conv3d (kernel ``cfg.kernel_size``, widths ``disc_channels * 2^i``) with LeakyReLU(0.2) and
-    BatchNorm on all but the first, then a stride-1 ``3^3`` convolution (padding 1) to one
-    channel: one raw logit per patch, ``r = R / 2^disc_layers``. With the paper defaults
-    (kernel 4, 3 layers) each logit sees a 38^3 patch of the 64^3 input.
+    The pair ``(low, cfg.disc_high_gain * high)`` is concatenated to ``(B, 2, R, R, R)``, then
+    ``cfg.disc_layers`` stride-2 Conv3d (kernel ``cfg.kernel_size``, widths ``disc_channels *
+    2^i``) with LeakyReLU(0.2) and BatchNorm on all but the first, then a stride-1 ``3^3``
+    convolution (padding 1) to one channel: one raw logit per patch, ``r = R / 2^disc_layers``.
+    With the paper defaults (kernel 4, 3 layers) each logit sees a 38^3 patch of the 64^3 input.
     """
 
     def __init__(self, cfg: HFGConfig) -> None:
