@@ -4,7 +4,10 @@ On a closed, oriented, manifold soup the pseudonormal at the closest point ``c``
 returns with the distance) says on which side of the surface a point ``p`` is; crossing the
 surface at ``c`` changes ``w`` by exactly one, so ``c`` is boundary iff ``w(p)`` is 0 or 1 and
 the pseudonormal agrees (:func:`_uncertified`), except where a face coincides with a coplanar
-face of another piece (:func:`_coincident_regions`).
+face of another piece (:func:`_coincident_regions`). Where the pseudonormal test fails (a
+self-intersection, a coincident face, or a degenerate face next to ``c`` that spoils libigl's
+pseudonormal: the slivers of a CAD mesh), :func:`_on_clipped_boundary` clips only the faces
+through the points' ``c`` and keeps the points whose ``c`` is on a kept piece.
 """
 
 from __future__ import annotations
@@ -12,8 +15,10 @@ from __future__ import annotations
 import igl
 import numpy as np
 
+from .budget import Budget
+from .clip import _clip
 from .soup import _box_pairs, _Soup
-from .triangles import _barycentric, _incentre, _split_by_segments
+from .triangles import _barycentric, _distance_to, _incentre, _split_by_segments
 
 __all__: list[str] = []  # private helpers of the geometry package
 
@@ -49,9 +54,16 @@ def _coincident_regions(soup: "_Soup") -> tuple[np.ndarray, np.ndarray]:
         multi = np.flatnonzero(np.bincount(classes, minlength=group.max() + 1)[group] > 1)
         if len(multi) < 2:
             continue
-        pairs = multi[_box_pairs(lo[multi], hi[multi], 1e-9 * size)]
-        i, j = pairs[:, 0], pairs[:, 1]
-        found.append(pairs[(group[i] == group[j]) & (cls[i] != cls[j])])
+        # Pairs within a plane's bucket with at least one face outside the bucket's largest
+        # class: every pair of two classes, without the many of the largest class alone.
+        code, count = np.unique(group[multi] * n_cls + cls[multi], return_counts=True)
+        code = code[np.lexsort((count, code // n_cls))]  # by group, the largest class last
+        last = np.r_[code[1:] // n_cls != code[:-1] // n_cls, True]
+        largest = np.full(int(group.max()) + 1, -1, dtype=np.int64)
+        largest[code[last] // n_cls] = code[last] % n_cls
+        rows = cls[multi] != largest[group[multi]]
+        pairs = multi[_box_pairs(lo[multi], hi[multi], 1e-9 * size, rows, bucket=group[multi])]
+        found.append(pairs[cls[pairs[:, 0]] != cls[pairs[:, 1]]])
     code = np.unique(np.concatenate(found) @ np.array([len(f), 1]))
     pairs = np.column_stack([code // len(f), code % len(f)])
     flagged = np.zeros(len(f), dtype=bool)
@@ -93,3 +105,33 @@ def _uncertified(w, pn_inside, nearest, closest, soup: _Soup) -> np.ndarray:
         gap = igl.point_mesh_squared_distance(np.ascontiguousarray(closest[near]), rv, rf)[0]
         ok[near[gap <= (1e-9 * soup.size) ** 2]] = False
     return ~ok
+
+
+#: :func:`_on_clipped_boundary` clips at most this fraction of the faces.
+_LOCAL_CLIP_FRACTION = 0.25
+
+
+def _on_clipped_boundary(soup: _Soup, closest: np.ndarray, nearest: np.ndarray, tol: float,
+                         budget: Budget | None = None) -> np.ndarray | None:
+    """(T,) bool: closest points ``closest`` (T, 3), on faces ``nearest`` (T,), of uncertified
+    points ``p`` that lie on the clipped boundary: within 2e-9 of the mesh size of a piece
+    that :func:`~paper_repro.geometry.clip._clip` keeps when it clips only the faces at them
+    (the nearest faces and every face sharing a vertex with one).
+
+    The clip of some faces is exact for those faces (its pairs and side tests see every face
+    near them), so a kept piece at ``c`` is the full clipping's answer there; such a ``p``'s
+    boundary distance is its distance ``d`` to all faces, within that 2e-9 (never less than
+    ``d``; the clipping itself drops pieces of inradius below 1e-9 of the mesh size). Leaving
+    out a face through ``c`` (one that crosses or coincides with the nearest face there, not
+    sharing a vertex with it) can only leave a point uncertified, for the full clipping.
+
+    None when those faces are more than :data:`_LOCAL_CLIP_FRACTION` of the soup: then the
+    clipping of the uncertified points' neighbourhoods costs little more.
+    """
+    at = np.zeros(len(soup.v), dtype=bool)
+    at[soup.f[np.unique(nearest)].ravel()] = True
+    mask = at[soup.f].any(axis=1)
+    if mask.sum() > _LOCAL_CLIP_FRACTION * len(soup.f):
+        return None
+    pieces = _clip(soup, tol, mask, budget)
+    return _distance_to(closest, pieces) <= 2e-9 * soup.size

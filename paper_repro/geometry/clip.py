@@ -33,8 +33,11 @@ def _intersection_segments(v: np.ndarray, f: np.ndarray, pairs: np.ndarray, eps:
     For each resulting segment: ``owner`` (S,) the face it lies on, ``other`` (S,) the face that
     makes it, ``seg`` (S, 2, 3) its ends, and ``front`` / ``back`` (S,) bool, whether ``other``
     reaches into the owner's front / back half-space there. Crossing or touching pairs give
-    their exact common segment to both faces; coplanar pairs (within ``eps``) give each face the
-    other's edges, the outline of their overlap, with ``front = back = False``.
+    their exact common segment to both faces; coplanar pairs (within ``eps``) that overlap give
+    each face the other's edges, the outline of their overlap, with ``front = back = False``.
+    Coplanar pairs that a line of their plane separates by more than ``2 eps``
+    (:func:`_apart_in_plane`; the flat sides of CAD parts, triangulated in slivers, make many)
+    give nothing: no edge of one passes through the other, so none would cut.
     """
     empty = np.zeros(0, dtype=np.int64)
     if len(pairs) == 0:
@@ -50,6 +53,8 @@ def _intersection_segments(v: np.ndarray, f: np.ndarray, pairs: np.ndarray, eps:
     coplanar = np.all(sb == 0, axis=1)
     apart = (np.all(sb > 0, axis=1) | np.all(sb < 0, axis=1) | np.all(sa > 0, axis=1) | np.all(sa < 0, axis=1))
     cross = ~coplanar & ~apart
+    flat = np.flatnonzero(coplanar)
+    coplanar[flat[_apart_in_plane(ta[flat], tb[flat], na[flat], 2 * eps)]] = False
     owners, others, segs, fronts, backs = [], [], [], [], []
     if cross.any():
         b0, b1, okb = _plane_section(tb[cross], sb[cross])
@@ -84,6 +89,21 @@ def _intersection_segments(v: np.ndarray, f: np.ndarray, pairs: np.ndarray, eps:
         return empty, empty, np.zeros((0, 2, 3)), empty.astype(bool), empty.astype(bool)
     return (np.concatenate(owners), np.concatenate(others), np.concatenate(segs),
             np.concatenate(fronts), np.concatenate(backs))
+
+
+def _apart_in_plane(ta: np.ndarray, tb: np.ndarray, normal: np.ndarray, gap: float) -> np.ndarray:
+    """(K,) bool: coplanar triangles ``ta, tb`` (K, 3, 3) of unit ``normal`` (K, 3) that one of
+    the six in-plane normals of their edges separates by more than ``gap`` (the separating
+    axis test of two triangles in a plane: a superset of the overlapping pairs stays)."""
+    apart = np.zeros(len(ta), dtype=bool)
+    for t in (ta, tb):
+        for i in range(3):
+            m = np.cross(normal, t[:, (i + 1) % 3] - t[:, i])
+            m /= np.maximum(np.linalg.norm(m, axis=1, keepdims=True), 1e-300)
+            pa = np.einsum("kvj,kj->kv", ta, m)
+            pb = np.einsum("kvj,kj->kv", tb, m)
+            apart |= (pb.min(axis=1) > pa.max(axis=1) + gap) | (pa.min(axis=1) > pb.max(axis=1) + gap)
+    return apart
 
 
 def _side_windings(soup: _Soup, local: _Local, pts: np.ndarray, normal: np.ndarray, inradius: np.ndarray):
@@ -194,16 +214,19 @@ def _cone_sides(closed: _Soup, cones: _Soup, pts: np.ndarray, normal: np.ndarray
     return front, back
 
 
-def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol: float, budget: Budget):
+def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol: float, budget: Budget,
+                 whole: bool = False):
     """Open soup: which parts of the pieces (K, 3, 3) are boundary, the pieces split 4-way where
     their samples disagree, down to circumradius ``tol``.
 
     ``t_front, t_back`` (K,): the closed soup's winding numbers on the pieces' sides (constant
     on each piece); ``w_S = w_T - w_C`` at each sample, so only the cones' winding number is
-    evaluated. Returns the leaves (M, 3, 3) and whether each is boundary at its centroid (M,).
+    evaluated. Returns the leaves (M, 3, 3) and whether each is boundary at its centroid (M,);
+    with ``whole=True`` also (K,) bool: the input pieces that are leaves themselves, boundary.
     """
     leaves, flags = [], []
     samples = _OPEN_SAMPLES
+    kept_whole = None
     while len(tri):
         budget.check()
         pts = np.einsum("sj,kjd->ksd", samples, tri).reshape(-1, 3)
@@ -213,6 +236,8 @@ def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol:
         cen = tri.mean(axis=1)
         big = np.linalg.norm(tri - cen[:, None], axis=2).max(axis=1) > tol
         split = b.any(axis=1) & ~b.all(axis=1) & big
+        if kept_whole is None:
+            kept_whole = ~split & b[:, 0]
         leaves.append(tri[~split])
         flags.append(b[~split, 0])
         x, y, z = tri[split, 0], tri[split, 1], tri[split, 2]
@@ -221,6 +246,8 @@ def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol:
         tri = np.stack([np.stack(t, axis=1) for t in kids], axis=1).reshape(-1, 3, 3)
         normal, t_front, t_back = (np.repeat(x[split], 4, axis=0) for x in (normal, t_front, t_back))
         budget.count("pieces", budget.counts.get("pieces", 0) + len(tri))
+    if whole:
+        return np.concatenate(leaves), np.concatenate(flags), np.zeros(0, dtype=bool) if kept_whole is None else kept_whole
     return np.concatenate(leaves), np.concatenate(flags)
 
 
@@ -304,7 +331,10 @@ def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget, cones_fro
         pairs = local.grid.pairs()
     else:  # the faces that reach the clipped faces' box can cross them
         chosen = mask
+        chosen_idx = np.flatnonzero(mask)
         near = np.flatnonzero(_overlapping(lo, hi, lo[mask].min(axis=0) - reach, hi[mask].max(axis=0) + reach))
+        if 4 * len(chosen_idx) < len(near):  # few faces, maybe far apart: those that reach one of them
+            near = np.unique(soup.everything().grid.query(lo[chosen_idx] - reach, hi[chosen_idx] + reach)[1])
         local = _Local(soup, near)
         pairs = near[local.grid.pairs(mask[near])]
     if len(pairs):
@@ -357,12 +387,22 @@ def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget, cones_fro
 
 def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, budget: Budget | None = None) -> np.ndarray:
     """:func:`clip_to_boundary` of the faces ``mask`` (F,) bool (all if None); (K, 3, 3) pieces."""
+    return _clip_faces(soup, tol, mask, budget)[0]
+
+
+def _clip_faces(soup: _Soup, tol: float, mask: np.ndarray | None = None, budget: Budget | None = None):
+    """:func:`_clip`, and (F,) bool: the faces kept whole among the pieces (uncrossed, boundary
+    all over; an open soup's: not split by the refinement either). A point whose nearest face
+    is one of them has its distance to the pieces equal to its distance to all faces."""
     budget = Budget() if budget is None else budget
+    whole = np.zeros(len(soup.f), dtype=bool)
     if soup.closed:
         pieces, owner, uncut, local, segs = _split_faces(soup, mask, budget)
         budget.stage("classify")
         w_front, w_back = _closed_sides(soup, local, pieces, owner, uncut, *segs)
-        return pieces[(w_front > 0.5) != (w_back > 0.5)]
+        keep = (w_front > 0.5) != (w_back > 0.5)
+        whole[owner[keep & uncut[owner]]] = True
+        return pieces[keep], whole
     # An open soup S: w_S = w_T - w_C, T = S + C closed by cones C over its boundary edges.
     closed, cones = _closed_by_cones(soup)
     chosen = np.ones(len(soup.f), dtype=bool) if mask is None else mask
@@ -371,8 +411,11 @@ def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, budget: Budge
     budget.stage("classify")
     t_front, t_back = _closed_sides(closed, local, pieces, owner, uncut, *segs)
     budget.stage("refine")
-    leaves, flag = _refine_open(closed, cones, pieces, t_front, t_back, closed.normals[owner], tol, budget)
-    return leaves[flag]
+    leaves, flag, first = _refine_open(closed, cones, pieces, t_front, t_back, closed.normals[owner], tol, budget,
+                                       whole=True)
+    if len(first):
+        whole[owner[first & uncut[owner]]] = True
+    return leaves[flag], whole
 
 
 def _closed_sides(soup, local, pieces, owner, uncut, seg_owner, seg_other, seg, front, back):

@@ -51,8 +51,8 @@ from scipy.spatial import cKDTree
 
 from ..grid import EXTENT, grid_points, voxel_size
 from .budget import Budget
-from .certificate import _uncertified
-from .clip import _clip, _closed_by_cones
+from .certificate import _on_clipped_boundary, _uncertified
+from .clip import _clip_faces, _closed_by_cones
 from .mesh_io import MeshError, validate_mesh
 from .soup import _Soup
 from .triangles import _distance_to, _near_points, _overlapping
@@ -76,7 +76,15 @@ SDF_MODES = {"boundary": True, "faces": False}
 #: fast winding number per piece sample: closed soups (every procedural shape) are computed
 #: by the same code, bit for bit; on open meshes values moved only at cells next to a w = 1/2
 #: transition, within the clipping tolerance (one cell of 32^3 by 3.5e-6 on pybullet's panda hand).
-SDF_ALGORITHM_VERSION = 3
+#: 4: the clipping skips coplanar face pairs that a line of their plane separates (they cut
+#: nothing; the flat sides of CAD parts made 567k such segments on pybullet's laikago
+#: chassis, 5.1k remain), so the crossed faces are split in another order and an open soup's
+#: refinement along its w = 1/2 transitions starts from other pieces: on laikago chassis at
+#: 64^3 150 of 262144 cells moved, by at most 7e-7; closed soups only by rounding. Where
+#: libigl's pseudonormal does not certify a point of a closed manifold mesh, the faces at its
+#: closest point are clipped first (:func:`~paper_repro.geometry.certificate._on_clipped_boundary`,
+#: the same values), and a point whose nearest face is kept whole keeps its distance.
+SDF_ALGORITHM_VERSION = 4
 
 #: Edge, in cells, of the coarsest blocks of a banded field (:func:`_band_blocks`).
 _BAND_BLOCK = 8
@@ -117,14 +125,17 @@ def _upper_bounds(q: np.ndarray, d: np.ndarray, todo: np.ndarray, resolution: in
 
 
 def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None, known=None,
-                    cap: float | None = None, budget: Budget | None = None) -> np.ndarray:
+                    cap: float | None = None, budget: Budget | None = None,
+                    nearest: np.ndarray | None = None) -> np.ndarray:
     """``d`` with ``d[todo]`` replaced by the distance to the soup clipped to its boundary.
 
     A ``todo`` point's nearest boundary point lies within its bound (:func:`_upper_bounds`,
     from the ``known`` points). With ``cap`` (a band) the bound is at most ``cap``: beyond it
     the value is clamped anyway, so ``d[todo]`` becomes ``min(boundary distance, cap)``. Only
     the faces that some point's bound reaches are clipped (:func:`_near_points`), or all faces
-    when the bounds are unknown.
+    when the bounds are unknown. ``nearest`` (Q,) the nearest face of each point (-1: not
+    known): a point whose nearest face the clipping keeps whole keeps ``d`` (its distance to
+    the pieces), without a query.
     """
     pts = q[todo]
     bound = _upper_bounds(q, d, todo, resolution, known)
@@ -132,14 +143,19 @@ def _clip_distances(q, d, todo, soup: _Soup, tol: float, resolution: int | None,
         bound = np.minimum(bound, cap)
     d = d.copy()
     mask = _near_points(soup.tri, pts, bound) if np.isfinite(bound).all() else None
-    pieces = _clip(soup, tol, mask, budget)
+    pieces, whole = _clip_faces(soup, tol, mask, budget)
     if len(pieces) == 0 and mask is None:
         raise MeshError("the soup bounds no solid: its winding number never exceeds 1/2 (inside out?)")
     if mask is None and pieces.shape == soup.tri.shape and np.array_equal(pieces, soup.tri):
         return d  # every face kept whole (an open mesh without hidden parts): nothing moves
     if budget is not None:
         budget.stage("distance to pieces")
-    d[todo] = np.minimum(_distance_to(pts, pieces), bound)
+    # At a face kept whole the distance to the pieces is d (d <= bound), so only the others ask.
+    nf = np.full(len(pts), -1, dtype=np.int64) if nearest is None else nearest[todo]
+    ask = ~((nf >= 0) & whole[np.maximum(nf, 0)])
+    sub = d[todo]
+    sub[ask] = np.minimum(_distance_to(pts[ask], pieces), bound[ask])
+    d[todo] = sub
     return d
 
 
@@ -339,6 +355,16 @@ def mesh_to_sdf(
         budget.stage("certificate")
         wn = w if near is None else w[near]
         todo_n = _uncertified(wn, s < 0, nearest, closest, soup) if certify else np.ones(len(qn), dtype=bool)
+        # A closed manifold mesh: first clip only the faces at the closest points ``c`` of the
+        # uncertified points where w is 0 or 1 (elsewhere one face's jump cannot cross 1/2).
+        ask = np.zeros(0, dtype=np.int64)
+        if certify:
+            ask = np.flatnonzero(todo_n & ((np.round(wn) == 0) | (np.round(wn) == 1))
+                                 & (True if band is None else dn < band))
+        if len(ask):
+            on = _on_clipped_boundary(soup, closest[ask], nearest[ask], tol, budget)
+            if on is not None:
+                todo_n[ask[on]] = False
         if near is None:
             todo, known = todo_n, None
         else:  # the lower bounds of the settled cells bound nothing from above
@@ -348,7 +374,12 @@ def mesh_to_sdf(
             # At d >= band the boundary distance (>= d) is clamped to the band whatever it is.
             todo &= d < band
         if todo.any():
-            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known, band, budget)
+            nearest_q = nearest
+            if near is not None:
+                nearest_q = np.full(len(q), -1, dtype=np.int64)
+                nearest_q[near] = nearest
+            d = _clip_distances(q, d, todo, soup, tol, resolution if on_grid else None, known, band, budget,
+                                nearest_q)
     if band is not None:
         d = np.minimum(d, band)
     out = np.where(w > 0.5, d, -d).astype(np.float32)

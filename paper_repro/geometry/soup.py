@@ -192,12 +192,14 @@ class _BoxGrid:
 
     The cell starts at twice the median box size and grows until the boxes occupy at most
     ``16 F`` cells. A pair of overlapping boxes is reported only by the cell that holds the
-    low corner of their overlap, so no pair comes twice.
+    low corner of their overlap, so no pair comes twice. With ``bucket`` (F,) int, :meth:`pairs`
+    pairs only boxes of the same bucket (e.g. faces of one plane): a cell's members are
+    grouped by bucket, so the boxes of other buckets in the cell cost nothing.
     """
 
     _BITS = 21  # per axis in a cell key; cells are offset by 2**20 so queries may lie outside
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray, eps: float):
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, eps: float, bucket: np.ndarray | None = None):
         self.lo, self.hi = lo - eps / 2, hi + eps / 2
         self.origin = self.lo.min(axis=0)
         span = float((self.hi.max(axis=0) - self.origin).max())
@@ -205,8 +207,9 @@ class _BoxGrid:
         while self._cell_counts(self.lo, self.hi).sum() > 16 * len(lo) + 100_000:
             self.cell *= 1.5
         owner, key = self._cells(self.lo, self.hi)
-        order = np.argsort(key, kind="stable")
+        order = np.argsort(key, kind="stable") if bucket is None else np.lexsort((bucket[owner], key))
         self.owner, self.key = owner[order], key[order]
+        self.bucket = None if bucket is None else np.asarray(bucket)[self.owner]  # per entry
 
     def _index(self, x: np.ndarray) -> np.ndarray:
         return np.floor((x - self.origin) / self.cell).astype(np.int64) + (1 << (self._BITS - 1))
@@ -238,11 +241,15 @@ class _BoxGrid:
     def pairs(self, rows: np.ndarray | None = None) -> np.ndarray:
         """(K, 2) pairs ``i < j`` of overlapping boxes; with ``rows`` (F,) bool, only those with
         at least one row box."""
-        key, owner = self.key, self.owner
+        key, owner, bucket = self.key, self.owner, self.bucket
         if rows is not None:
             keep = np.isin(key, key[rows[owner]])
             key, owner = key[keep], owner[keep]
-        start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, int)
+            bucket = None if bucket is None else bucket[keep]
+        change = key[1:] != key[:-1]
+        if bucket is not None:
+            change |= bucket[1:] != bucket[:-1]
+        start = np.flatnonzero(np.r_[True, change]) if len(key) else np.zeros(0, int)
         size = np.diff(np.r_[start, len(key)])
         g_start = np.repeat(start, size)
         pos = np.arange(len(key))
@@ -272,9 +279,11 @@ class _BoxGrid:
         return qi[ok], bi[ok]
 
 
-def _box_pairs(lo: np.ndarray, hi: np.ndarray, eps: float, rows: np.ndarray | None = None) -> np.ndarray:
+def _box_pairs(lo: np.ndarray, hi: np.ndarray, eps: float, rows: np.ndarray | None = None,
+               bucket: np.ndarray | None = None) -> np.ndarray:
     """(K, 2) int64 pairs ``i < j`` of boxes ``[lo, hi]`` (F, 3) that overlap within ``eps``;
-    with ``rows`` (F,) bool only pairs with at least one row box (see :class:`_BoxGrid`)."""
+    with ``rows`` (F,) bool only pairs with at least one row box, with ``bucket`` (F,) int only
+    pairs within one bucket (see :class:`_BoxGrid`)."""
     if len(lo) < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    return _BoxGrid(lo, hi, eps).pairs(rows)
+    return _BoxGrid(lo, hi, eps, bucket).pairs(rows)
