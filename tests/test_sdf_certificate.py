@@ -93,6 +93,7 @@ def test_local_clipping_gives_the_slow_path_field(name, monkeypatch):
 
     monkeypatch.setattr(sdf, "_on_clipped_boundary", spy)
     monkeypatch.setattr(certificate, "_LOCAL_CLIP_FRACTION", 1.0)  # small meshes: always local first
+    monkeypatch.setattr(sdf, "_LOCAL_CLIP_POINTS", 1.0)
     fast = mesh_to_sdf(v, f, R)
     assert asked and asked[0][0] > 0 and asked[0][1] is not None, "the local path is not exercised"
     slow = _slow(monkeypatch, v, f)
@@ -176,3 +177,32 @@ def test_coplanar_pairs_apart_in_their_plane_cut_nothing(monkeypatch):
     assert area(fast) == pytest.approx(area(slow), rel=1e-12)
     np.testing.assert_allclose(_distance_to(pts, fast), _distance_to(pts, slow), rtol=0, atol=1e-12)
     assert n_seg[0] < n_seg[1] / 2
+
+
+def test_open_refinement_settles_only_the_values_it_needs(monkeypatch):
+    """An open sheet with many cone faces (the fast cone winding number path): the refinement
+    along w = 1/2, which evaluates exactly only the samples its decisions need, keeps the same
+    pieces as with every doubtful sample evaluated exactly, with fewer evaluations."""
+    n = 50
+    x, y = np.meshgrid(np.linspace(-0.4, 0.4, n), np.linspace(-0.4, 0.4, n), indexing="ij")
+    v = np.column_stack([x.ravel(), y.ravel(), (0.15 * np.sin(3 * x) * np.cos(2 * y)).ravel()])
+    i = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+    f = np.concatenate([np.column_stack([i, i + n, i + n + 1]), np.column_stack([i, i + n + 1, i + 1])])
+    cones = clip._closed_by_cones(_Soup(v, f))[1]
+    assert len(cones.f) * 4 * len(f) > 2_000_000  # else every value is exact anyway
+    counted = []
+    real_exact = clip._winding_exact
+    monkeypatch.setattr(clip, "_winding_exact", lambda s, q: counted.append(len(q)) or real_exact(s, q))
+    lazy, lazy_whole = clip._clip_faces(_Soup(v, f), 0.005)
+    n_lazy, counted[:] = sum(counted), []
+    real = clip._cone_sides
+
+    def eager(*a, lazy=False):
+        front, back = real(*a)
+        return (front, back, np.zeros(len(front), dtype=bool), lambda idx: None) if lazy else (front, back)
+
+    monkeypatch.setattr(clip, "_cone_sides", eager)
+    full, full_whole = clip._clip_faces(_Soup(v, f), 0.005)
+    assert np.array_equal(lazy, full) and np.array_equal(lazy_whole, full_whole)
+    assert 0 < len(lazy) and lazy_whole.sum() < len(f)  # some faces clipped along w = 1/2
+    assert n_lazy <= sum(counted)

@@ -192,25 +192,40 @@ def _closed_by_cones(soup: _Soup) -> tuple[_Soup, _Soup]:
 _OPEN_SAMPLES = np.array([[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.1, 0.1, 0.8]])
 
 
-def _cone_sides(closed: _Soup, cones: _Soup, pts: np.ndarray, normal: np.ndarray, inradius: np.ndarray):
+def _cone_sides(closed: _Soup, cones: _Soup, pts: np.ndarray, normal: np.ndarray, inradius: np.ndarray,
+                lazy: bool = False):
     """``w_C`` just in front of and behind surface points ``pts`` (K, 3) of faces of unit
     ``normal`` (K, 3), at the offset ``min(1e-10 of the mesh size, inradius / 1000)`` of
     :func:`_side_windings`. Off the cones ``w_C`` is smooth, so both sides take the fast winding
     number at the point itself; exactly where it could flip a decision (within
     :data:`FAST_WINDING_TOLERANCE` of a half-integer), and side by side near a cone face.
-    Returns ``front, back`` (K,) float64."""
+    Returns ``front, back`` (K,) float64. With ``lazy``: ``front, back, unsure, settle``, the
+    fast values, (K,) bool where they are not final, and ``settle(idx)`` that makes the values
+    at the indices ``idx`` final (exact where unsure), in place: the caller settles only the
+    values its decision needs."""
     tiny = np.minimum(1e-3 * inradius, 1e-10 * closed.size)[:, None] * normal
     if len(cones.f) * len(pts) <= 2_000_000:
-        return _winding_exact(cones, pts + tiny), _winding_exact(cones, pts - tiny)
+        front, back = _winding_exact(cones, pts + tiny), _winding_exact(cones, pts - tiny)
+        return (front, back, np.zeros(len(pts), dtype=bool), lambda idx: None) if lazy else (front, back)
     w = cones.fast_winding_tree().winding_number(np.ascontiguousarray(pts))
     near = np.sqrt(cones.squared_distance(pts)[0]) < 2 * _FAST_MIN_DISTANCE * closed.size
     doubt = (np.abs(w - np.floor(w) - 0.5) < FAST_WINDING_TOLERANCE) & ~near
     front, back = w.copy(), w.copy()
-    if doubt.any():
-        front[doubt] = back[doubt] = _winding_exact(cones, pts[doubt])
-    if near.any():
-        front[near] = _winding_exact(cones, pts[near] + tiny[near])
-        back[near] = _winding_exact(cones, pts[near] - tiny[near])
+    unsure = doubt | near
+
+    def settle(idx: np.ndarray) -> None:
+        d = idx[doubt[idx]]
+        if len(d):
+            front[d] = back[d] = _winding_exact(cones, pts[d])
+        n = idx[near[idx]]
+        if len(n):
+            front[n] = _winding_exact(cones, pts[n] + tiny[n])
+            back[n] = _winding_exact(cones, pts[n] - tiny[n])
+        unsure[idx] = False
+
+    if lazy:
+        return front, back, unsure, settle
+    settle(np.flatnonzero(unsure))
     return front, back
 
 
@@ -229,12 +244,34 @@ def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol:
     kept_whole = None
     while len(tri):
         budget.check()
-        pts = np.einsum("sj,kjd->ksd", samples, tri).reshape(-1, 3)
-        rep = lambda x: np.repeat(x, len(samples), axis=0)  # noqa: E731
-        c_front, c_back = _cone_sides(closed, cones, pts, rep(normal), rep(_inradius(tri)))
-        b = (((rep(t_front) - c_front) > 0.5) != ((rep(t_back) - c_back) > 0.5)).reshape(len(tri), len(samples))
         cen = tri.mean(axis=1)
         big = np.linalg.norm(tri - cen[:, None], axis=2).max(axis=1) > tol
+        # Only what the decisions need: a leaf (not big) its centroid (sample 0) alone, a big
+        # piece all samples; exactly only a leaf's centroid, and a big piece's samples only when
+        # its sure samples do not already disagree (else it splits whatever they are).
+        ns = len(samples)
+        asked = (big[:, None] | (np.arange(ns) == 0)).ravel()  # (K * ns,) samples evaluated
+        idx = np.flatnonzero(asked)
+        k_of = idx // ns
+        pts = np.einsum("kj,kjd->kd", samples[idx % ns], tri[k_of])
+        c_front, c_back, unsure, settle = _cone_sides(closed, cones, pts, normal[k_of], _inradius(tri)[k_of], lazy=True)
+
+        def sides() -> np.ndarray:  # (K, ns) boundary at each sample; False where not evaluated
+            out = np.zeros(len(tri) * ns, dtype=bool)
+            out[idx] = ((t_front[k_of] - c_front) > 0.5) != ((t_back[k_of] - c_back) > 0.5)
+            return out.reshape(len(tri), ns)
+
+        if unsure.any():
+            u = np.zeros(len(tri) * ns, dtype=bool)
+            u[idx] = unsure
+            u = u.reshape(len(tri), ns)
+            b, ok = sides(), asked.reshape(len(tri), ns) & ~u
+            split_anyway = (b & ok).any(axis=1) & (~b & ok).any(axis=1)
+            need = np.where(big[:, None], ~split_anyway[:, None], np.arange(ns) == 0) & u
+            where = np.full(len(tri) * ns, -1, dtype=np.int64)
+            where[idx] = np.arange(len(idx))
+            settle(where[np.flatnonzero(need.ravel())])
+        b = sides()
         split = b.any(axis=1) & ~b.all(axis=1) & big
         if kept_whole is None:
             kept_whole = ~split & b[:, 0]
@@ -333,7 +370,7 @@ def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget, cones_fro
         chosen = mask
         chosen_idx = np.flatnonzero(mask)
         near = np.flatnonzero(_overlapping(lo, hi, lo[mask].min(axis=0) - reach, hi[mask].max(axis=0) + reach))
-        if 4 * len(chosen_idx) < len(near):  # few faces, maybe far apart: those that reach one of them
+        if len(near) > 20_000 and 4 * len(chosen_idx) < len(near):  # few faces of many, maybe far apart
             near = np.unique(soup.everything().grid.query(lo[chosen_idx] - reach, hi[chosen_idx] + reach)[1])
         local = _Local(soup, near)
         pairs = near[local.grid.pairs(mask[near])]
@@ -486,8 +523,8 @@ def clip_to_boundary(vertices: Any, faces: Any, tolerance: float = 1e-3) -> tupl
     (open soup). So:
 
     1. find the pairs of faces that cross or overlap: box hashing, then the exact segment of
-       each crossing pair, or the other face's edges for a coplanar pair (faces that share a
-       vertex are assumed not to cross);
+       each crossing pair, or the other face's edges for a coplanar pair that no line of their
+       plane separates (faces that share a vertex are assumed not to cross);
     2. split each crossed face exactly along its segments, so every piece is on one side of
        every intersection curve;
     3. test each piece at its centroid, and each patch of uncrossed faces (joined across

@@ -21,7 +21,10 @@ evaluated one by one, by the fast winding number and exactly where that could be
 on the boundary. On a closed, oriented, manifold soup this is certified almost for free: the
 pseudonormal at ``c`` (which libigl returns with the distance) says on which side of the
 surface ``p`` is, crossing the surface at ``c`` changes ``w`` by exactly one, so ``c`` is
-boundary iff ``w(p)`` is 0 or 1 and the pseudonormal agrees. Only uncertified points (inside
+boundary iff ``w(p)`` is 0 or 1 and the pseudonormal agrees; where it does not (a zero-area
+face next to ``c`` spoils libigl's pseudonormal there) and ``w(p)`` is 0 or 1, the faces at
+``c`` are clipped first, and ``p`` is certified if ``c`` is on a kept piece
+(:func:`~paper_repro.geometry.certificate._on_clipped_boundary`). Only uncertified points (inside
 overlaps, at faces that coincide with a coplanar face, or all points of an open or
 non-manifold soup) are measured again, against the faces that their upper bounds reach (or
 all faces where no bound is known) clipped to the boundary (:func:`clip_to_boundary`). A
@@ -83,8 +86,15 @@ SDF_MODES = {"boundary": True, "faces": False}
 #: 64^3 150 of 262144 cells moved, by at most 7e-7; closed soups only by rounding. Where
 #: libigl's pseudonormal does not certify a point of a closed manifold mesh, the faces at its
 #: closest point are clipped first (:func:`~paper_repro.geometry.certificate._on_clipped_boundary`,
-#: the same values), and a point whose nearest face is kept whole keeps its distance.
+#: the same values), a point whose nearest face is kept whole keeps its distance, and the
+#: open refinement evaluates exactly only the samples its decisions need (the same values).
 SDF_ALGORITHM_VERSION = 4
+
+#: The faces at the closest points of uncertified points are clipped first only where these
+#: are at most this fraction of the points: a few points whose pseudonormal is spoilt (diff
+#: ring: 36 of 32^3). Many are points nearest to hidden faces (overlapping parts: procedural
+#: cars, 270-720 of 32^3), which this would not certify.
+_LOCAL_CLIP_POINTS = 0.005
 
 #: Edge, in cells, of the coarsest blocks of a banded field (:func:`_band_blocks`).
 _BAND_BLOCK = 8
@@ -361,7 +371,7 @@ def mesh_to_sdf(
         if certify:
             ask = np.flatnonzero(todo_n & ((np.round(wn) == 0) | (np.round(wn) == 1))
                                  & (True if band is None else dn < band))
-        if len(ask):
+        if 0 < len(ask) <= _LOCAL_CLIP_POINTS * len(qn):
             on = _on_clipped_boundary(soup, closest[ask], nearest[ask], tol, budget)
             if on is not None:
                 todo_n[ask[on]] = False
