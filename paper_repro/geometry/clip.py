@@ -284,7 +284,8 @@ def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol:
         normal, t_front, t_back = (np.repeat(x[split], 4, axis=0) for x in (normal, t_front, t_back))
         budget.count("pieces", budget.counts.get("pieces", 0) + len(tri))
     if whole:
-        return np.concatenate(leaves), np.concatenate(flags), np.zeros(0, dtype=bool) if kept_whole is None else kept_whole
+        first = np.zeros(0, dtype=bool) if kept_whole is None else kept_whole
+        return np.concatenate(leaves), np.concatenate(flags), first
     return np.concatenate(leaves), np.concatenate(flags)
 
 
