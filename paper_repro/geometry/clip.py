@@ -33,8 +33,11 @@ def _intersection_segments(v: np.ndarray, f: np.ndarray, pairs: np.ndarray, eps:
     For each resulting segment: ``owner`` (S,) the face it lies on, ``other`` (S,) the face that
     makes it, ``seg`` (S, 2, 3) its ends, and ``front`` / ``back`` (S,) bool, whether ``other``
     reaches into the owner's front / back half-space there. Crossing or touching pairs give
-    their exact common segment to both faces; coplanar pairs (within ``eps``) give each face the
-    other's edges, the outline of their overlap, with ``front = back = False``.
+    their exact common segment to both faces; coplanar pairs (within ``eps``) that overlap give
+    each face the other's edges, the outline of their overlap, with ``front = back = False``.
+    Coplanar pairs that a line of their plane separates by more than ``2 eps``
+    (:func:`_apart_in_plane`; the flat sides of CAD parts, triangulated in slivers, make many)
+    give nothing: no edge of one passes through the other, so none would cut.
     """
     empty = np.zeros(0, dtype=np.int64)
     if len(pairs) == 0:
@@ -50,6 +53,8 @@ def _intersection_segments(v: np.ndarray, f: np.ndarray, pairs: np.ndarray, eps:
     coplanar = np.all(sb == 0, axis=1)
     apart = (np.all(sb > 0, axis=1) | np.all(sb < 0, axis=1) | np.all(sa > 0, axis=1) | np.all(sa < 0, axis=1))
     cross = ~coplanar & ~apart
+    flat = np.flatnonzero(coplanar)
+    coplanar[flat[_apart_in_plane(ta[flat], tb[flat], na[flat], 2 * eps)]] = False
     owners, others, segs, fronts, backs = [], [], [], [], []
     if cross.any():
         b0, b1, okb = _plane_section(tb[cross], sb[cross])
@@ -84,6 +89,21 @@ def _intersection_segments(v: np.ndarray, f: np.ndarray, pairs: np.ndarray, eps:
         return empty, empty, np.zeros((0, 2, 3)), empty.astype(bool), empty.astype(bool)
     return (np.concatenate(owners), np.concatenate(others), np.concatenate(segs),
             np.concatenate(fronts), np.concatenate(backs))
+
+
+def _apart_in_plane(ta: np.ndarray, tb: np.ndarray, normal: np.ndarray, gap: float) -> np.ndarray:
+    """(K,) bool: coplanar triangles ``ta, tb`` (K, 3, 3) of unit ``normal`` (K, 3) that one of
+    the six in-plane normals of their edges separates by more than ``gap`` (the separating
+    axis test of two triangles in a plane: a superset of the overlapping pairs stays)."""
+    apart = np.zeros(len(ta), dtype=bool)
+    for t in (ta, tb):
+        for i in range(3):
+            m = np.cross(normal, t[:, (i + 1) % 3] - t[:, i])
+            m /= np.maximum(np.linalg.norm(m, axis=1, keepdims=True), 1e-300)
+            pa = np.einsum("kvj,kj->kv", ta, m)
+            pb = np.einsum("kvj,kj->kv", tb, m)
+            apart |= (pb.min(axis=1) > pa.max(axis=1) + gap) | (pa.min(axis=1) > pb.max(axis=1) + gap)
+    return apart
 
 
 def _side_windings(soup: _Soup, local: _Local, pts: np.ndarray, normal: np.ndarray, inradius: np.ndarray):
@@ -172,47 +192,89 @@ def _closed_by_cones(soup: _Soup) -> tuple[_Soup, _Soup]:
 _OPEN_SAMPLES = np.array([[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.1, 0.1, 0.8]])
 
 
-def _cone_sides(closed: _Soup, cones: _Soup, pts: np.ndarray, normal: np.ndarray, inradius: np.ndarray):
+def _cone_sides(closed: _Soup, cones: _Soup, pts: np.ndarray, normal: np.ndarray, inradius: np.ndarray,
+                lazy: bool = False):
     """``w_C`` just in front of and behind surface points ``pts`` (K, 3) of faces of unit
     ``normal`` (K, 3), at the offset ``min(1e-10 of the mesh size, inradius / 1000)`` of
     :func:`_side_windings`. Off the cones ``w_C`` is smooth, so both sides take the fast winding
     number at the point itself; exactly where it could flip a decision (within
     :data:`FAST_WINDING_TOLERANCE` of a half-integer), and side by side near a cone face.
-    Returns ``front, back`` (K,) float64."""
+    Returns ``front, back`` (K,) float64. With ``lazy``: ``front, back, unsure, settle``, the
+    fast values, (K,) bool where they are not final, and ``settle(idx)`` that makes the values
+    at the indices ``idx`` final (exact where unsure), in place: the caller settles only the
+    values its decision needs."""
     tiny = np.minimum(1e-3 * inradius, 1e-10 * closed.size)[:, None] * normal
     if len(cones.f) * len(pts) <= 2_000_000:
-        return _winding_exact(cones, pts + tiny), _winding_exact(cones, pts - tiny)
+        front, back = _winding_exact(cones, pts + tiny), _winding_exact(cones, pts - tiny)
+        return (front, back, np.zeros(len(pts), dtype=bool), lambda idx: None) if lazy else (front, back)
     w = cones.fast_winding_tree().winding_number(np.ascontiguousarray(pts))
     near = np.sqrt(cones.squared_distance(pts)[0]) < 2 * _FAST_MIN_DISTANCE * closed.size
     doubt = (np.abs(w - np.floor(w) - 0.5) < FAST_WINDING_TOLERANCE) & ~near
     front, back = w.copy(), w.copy()
-    if doubt.any():
-        front[doubt] = back[doubt] = _winding_exact(cones, pts[doubt])
-    if near.any():
-        front[near] = _winding_exact(cones, pts[near] + tiny[near])
-        back[near] = _winding_exact(cones, pts[near] - tiny[near])
+    unsure = doubt | near
+
+    def settle(idx: np.ndarray) -> None:
+        d = idx[doubt[idx]]
+        if len(d):
+            front[d] = back[d] = _winding_exact(cones, pts[d])
+        n = idx[near[idx]]
+        if len(n):
+            front[n] = _winding_exact(cones, pts[n] + tiny[n])
+            back[n] = _winding_exact(cones, pts[n] - tiny[n])
+        unsure[idx] = False
+
+    if lazy:
+        return front, back, unsure, settle
+    settle(np.flatnonzero(unsure))
     return front, back
 
 
-def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol: float, budget: Budget):
+def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol: float, budget: Budget,
+                 whole: bool = False):
     """Open soup: which parts of the pieces (K, 3, 3) are boundary, the pieces split 4-way where
     their samples disagree, down to circumradius ``tol``.
 
     ``t_front, t_back`` (K,): the closed soup's winding numbers on the pieces' sides (constant
     on each piece); ``w_S = w_T - w_C`` at each sample, so only the cones' winding number is
-    evaluated. Returns the leaves (M, 3, 3) and whether each is boundary at its centroid (M,).
+    evaluated. Returns the leaves (M, 3, 3) and whether each is boundary at its centroid (M,);
+    with ``whole=True`` also (K,) bool: the input pieces that are leaves themselves, boundary.
     """
     leaves, flags = [], []
     samples = _OPEN_SAMPLES
+    kept_whole = None
     while len(tri):
         budget.check()
-        pts = np.einsum("sj,kjd->ksd", samples, tri).reshape(-1, 3)
-        rep = lambda x: np.repeat(x, len(samples), axis=0)  # noqa: E731
-        c_front, c_back = _cone_sides(closed, cones, pts, rep(normal), rep(_inradius(tri)))
-        b = (((rep(t_front) - c_front) > 0.5) != ((rep(t_back) - c_back) > 0.5)).reshape(len(tri), len(samples))
         cen = tri.mean(axis=1)
         big = np.linalg.norm(tri - cen[:, None], axis=2).max(axis=1) > tol
+        # Only what the decisions need: a leaf (not big) its centroid (sample 0) alone, a big
+        # piece all samples; exactly only a leaf's centroid, and a big piece's samples only when
+        # its sure samples do not already disagree (else it splits whatever they are).
+        ns = len(samples)
+        asked = (big[:, None] | (np.arange(ns) == 0)).ravel()  # (K * ns,) samples evaluated
+        idx = np.flatnonzero(asked)
+        k_of = idx // ns
+        pts = np.einsum("kj,kjd->kd", samples[idx % ns], tri[k_of])
+        c_front, c_back, unsure, settle = _cone_sides(closed, cones, pts, normal[k_of], _inradius(tri)[k_of], lazy=True)
+
+        def sides() -> np.ndarray:  # (K, ns) boundary at each sample; False where not evaluated
+            out = np.zeros(len(tri) * ns, dtype=bool)
+            out[idx] = ((t_front[k_of] - c_front) > 0.5) != ((t_back[k_of] - c_back) > 0.5)
+            return out.reshape(len(tri), ns)
+
+        if unsure.any():
+            u = np.zeros(len(tri) * ns, dtype=bool)
+            u[idx] = unsure
+            u = u.reshape(len(tri), ns)
+            b, ok = sides(), asked.reshape(len(tri), ns) & ~u
+            split_anyway = (b & ok).any(axis=1) & (~b & ok).any(axis=1)
+            need = np.where(big[:, None], ~split_anyway[:, None], np.arange(ns) == 0) & u
+            where = np.full(len(tri) * ns, -1, dtype=np.int64)
+            where[idx] = np.arange(len(idx))
+            settle(where[np.flatnonzero(need.ravel())])
+        b = sides()
         split = b.any(axis=1) & ~b.all(axis=1) & big
+        if kept_whole is None:
+            kept_whole = ~split & b[:, 0]
         leaves.append(tri[~split])
         flags.append(b[~split, 0])
         x, y, z = tri[split, 0], tri[split, 1], tri[split, 2]
@@ -221,6 +283,9 @@ def _refine_open(closed: _Soup, cones: _Soup, tri, t_front, t_back, normal, tol:
         tri = np.stack([np.stack(t, axis=1) for t in kids], axis=1).reshape(-1, 3, 3)
         normal, t_front, t_back = (np.repeat(x[split], 4, axis=0) for x in (normal, t_front, t_back))
         budget.count("pieces", budget.counts.get("pieces", 0) + len(tri))
+    if whole:
+        first = np.zeros(0, dtype=bool) if kept_whole is None else kept_whole
+        return np.concatenate(leaves), np.concatenate(flags), first
     return np.concatenate(leaves), np.concatenate(flags)
 
 
@@ -304,7 +369,10 @@ def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget, cones_fro
         pairs = local.grid.pairs()
     else:  # the faces that reach the clipped faces' box can cross them
         chosen = mask
+        chosen_idx = np.flatnonzero(mask)
         near = np.flatnonzero(_overlapping(lo, hi, lo[mask].min(axis=0) - reach, hi[mask].max(axis=0) + reach))
+        if len(near) > 20_000 and 4 * len(chosen_idx) < len(near):  # few faces of many, maybe far apart
+            near = np.unique(soup.everything().grid.query(lo[chosen_idx] - reach, hi[chosen_idx] + reach)[1])
         local = _Local(soup, near)
         pairs = near[local.grid.pairs(mask[near])]
     if len(pairs):
@@ -357,12 +425,22 @@ def _split_faces(soup: _Soup, mask: np.ndarray | None, budget: Budget, cones_fro
 
 def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, budget: Budget | None = None) -> np.ndarray:
     """:func:`clip_to_boundary` of the faces ``mask`` (F,) bool (all if None); (K, 3, 3) pieces."""
+    return _clip_faces(soup, tol, mask, budget)[0]
+
+
+def _clip_faces(soup: _Soup, tol: float, mask: np.ndarray | None = None, budget: Budget | None = None):
+    """:func:`_clip`, and (F,) bool: the faces kept whole among the pieces (uncrossed, boundary
+    all over; an open soup's: not split by the refinement either). A point whose nearest face
+    is one of them has its distance to the pieces equal to its distance to all faces."""
     budget = Budget() if budget is None else budget
+    whole = np.zeros(len(soup.f), dtype=bool)
     if soup.closed:
         pieces, owner, uncut, local, segs = _split_faces(soup, mask, budget)
         budget.stage("classify")
         w_front, w_back = _closed_sides(soup, local, pieces, owner, uncut, *segs)
-        return pieces[(w_front > 0.5) != (w_back > 0.5)]
+        keep = (w_front > 0.5) != (w_back > 0.5)
+        whole[owner[keep & uncut[owner]]] = True
+        return pieces[keep], whole
     # An open soup S: w_S = w_T - w_C, T = S + C closed by cones C over its boundary edges.
     closed, cones = _closed_by_cones(soup)
     chosen = np.ones(len(soup.f), dtype=bool) if mask is None else mask
@@ -371,8 +449,11 @@ def _clip(soup: _Soup, tol: float, mask: np.ndarray | None = None, budget: Budge
     budget.stage("classify")
     t_front, t_back = _closed_sides(closed, local, pieces, owner, uncut, *segs)
     budget.stage("refine")
-    leaves, flag = _refine_open(closed, cones, pieces, t_front, t_back, closed.normals[owner], tol, budget)
-    return leaves[flag]
+    leaves, flag, first = _refine_open(closed, cones, pieces, t_front, t_back, closed.normals[owner], tol, budget,
+                                       whole=True)
+    if len(first):
+        whole[owner[first & uncut[owner]]] = True
+    return leaves[flag], whole
 
 
 def _closed_sides(soup, local, pieces, owner, uncut, seg_owner, seg_other, seg, front, back):
@@ -443,8 +524,8 @@ def clip_to_boundary(vertices: Any, faces: Any, tolerance: float = 1e-3) -> tupl
     (open soup). So:
 
     1. find the pairs of faces that cross or overlap: box hashing, then the exact segment of
-       each crossing pair, or the other face's edges for a coplanar pair (faces that share a
-       vertex are assumed not to cross);
+       each crossing pair, or the other face's edges for a coplanar pair that no line of their
+       plane separates (faces that share a vertex are assumed not to cross);
     2. split each crossed face exactly along its segments, so every piece is on one side of
        every intersection curve;
     3. test each piece at its centroid, and each patch of uncrossed faces (joined across
