@@ -167,6 +167,8 @@ def main(argv: list[str] | None = None) -> None:
                     help="which corpus meshes (default: all)")
     ap.add_argument("--max-seconds", type=float, default=None, help="--real: stop ours on a mesh past this")
     ap.add_argument("--markdown", action="store_true", help="--real: print the table as markdown")
+    ap.add_argument("--mesh-to-sdf", action="store_true",
+                    help="--real: also the pip package mesh-to-sdf (installed into build/bench-extras on first use)")
     ap.add_argument("--rss-child", nargs=3, metavar=("MESH", "R", "METHOD"), help=argparse.SUPPRESS)
     args = parse_with_quick(ap, argv, {"resolutions": [16], "repeat": 1, "meshes": ["chair_6boxes.obj"], "large": [0],
                                        "memory": True, "memory_methods": ["ours"], "profile": True})
@@ -174,11 +176,11 @@ def main(argv: list[str] | None = None) -> None:
         return rss_child(*args.rss_child)
     if args.quick:  # the --real table on the repository's meshes, then every other table once
         meshes = [(n, *normalized(*load_mesh(MESHES_DIR / n))) for n in QUICK_MESHES]
-        real_table(meshes, 16, None, args.markdown)
+        real_table(meshes, 16, None, args.markdown, args.mesh_to_sdf)
     if args.real:
         meshes = [(label, *normalized(*load_mesh(path))) for label, path in real_corpus(args.real_meshes)]
         for r in args.resolutions:
-            real_table(meshes, r, args.max_seconds, args.markdown)
+            real_table(meshes, r, args.max_seconds, args.markdown, args.mesh_to_sdf)
         return None
 
     if args.table:
@@ -265,47 +267,94 @@ def real_corpus(labels, root: Path = BUILD_DIR) -> list[tuple[str, Path]]:
     return found
 
 
-def real_table(meshes, r: int, max_seconds: float | None, markdown: bool) -> None:
+#: ``--mesh-to-sdf``: the pip packages installed, without their dependencies the project's
+#: environment already has (numpy, scipy, trimesh, pyrender, PyOpenGL, scikit-image), into
+#: ``build/bench-extras/mesh-to-sdf`` on first use; never into the project's environment.
+MESH_TO_SDF_PACKAGES = ("mesh-to-sdf==0.0.15", "scikit-learn", "joblib", "threadpoolctl", "cloudpickle", "narwhals")
+MESH_TO_SDF_DIR = BUILD_DIR / "bench-extras" / "mesh-to-sdf"
+
+
+def mesh_to_sdf_package(root: Path = MESH_TO_SDF_DIR) -> Path:
+    """The folder holding the ``mesh-to-sdf`` package and what it needs beyond our environment
+    (installed there with ``pip install --target`` on first use)."""
+    if not (root / "mesh_to_sdf" / "__init__.py").is_file():
+        subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(root),
+                        *MESH_TO_SDF_PACKAGES], check=True)
+    return root
+
+
+def run_mesh_to_sdf(v: np.ndarray, f: np.ndarray, p: np.ndarray, package: Path) -> tuple[np.ndarray, float]:
+    """mesh-to-sdf's field at ``p`` (positive inside) and its wall seconds, in a child process
+    (``bench/_mesh_to_sdf_child.py``)."""
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src, dst = Path(tmp) / "in.npz", Path(tmp) / "out.npy"
+        np.savez(src, v=v, f=f, p=p)
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(package), os.environ.get("PYTHONPATH", "")]))
+        out = subprocess.run([sys.executable, str(Path(__file__).with_name("_mesh_to_sdf_child.py")), str(src), str(dst)],
+                             env=env, check=True, capture_output=True, text=True)
+        return np.load(dst).astype(np.float64), json.loads(out.stdout.strip().splitlines()[-1])["seconds"]
+
+
+def real_table(meshes, r: int, max_seconds: float | None, markdown: bool, with_mesh_to_sdf: bool = False) -> None:
     """One row per ``(label, V, F)``: see the module notes (``--real``)."""
+    import os
+
     try:
         import pysdf
     except ImportError:
         pysdf = None
+    package = mesh_to_sdf_package() if with_mesh_to_sdf else None
     p = grid_points(r)
-    cols = ["mesh", "faces", "watertight", "pieces", "ours s", "igl WN s", "ours/igl", "pysdf s",
+    cols = ["mesh", "faces", "watertight", "pieces", "ours s", "igl WN s", "ours/igl wall", "ours/igl CPU",
             "signs vs igl", "max |ours-igl|", "max |ours|-d_faces"]
-    widths = [16, 7, 10, 8, 8, 9, 9, 8, 12, 14, 18]
-    print(f"\nreal meshes at {r}^3 (one thread each; seconds of one run)")
+    widths = [16, 7, 10, 8, 8, 9, 13, 12, 12, 14, 18]
+    others = [("pysdf", pysdf is not None), ("m2s", package is not None)]
+    for name, on in others:
+        if on:
+            cols += [f"{name} s", f"{name} signs vs ours", f"{name} max ||d|-d_faces|"]
+            widths += [8, 18, 22]
+    print(f"\nreal meshes at {r}^3 (IGL_NUM_THREADS={os.environ.get('IGL_NUM_THREADS', 'unset')}; seconds of one run, "
+          "wall; the CPU ratio is what the load distorts least)")
     if markdown:
         print("| " + " | ".join(cols) + " |\n|" + "---|" * len(cols))
     else:
         print(" ".join(f"{c:>{w}}" for c, w in zip(cols, widths)))
     for label, v, f in meshes:
         soup = _Soup(v, f)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         igl_field = -igl.signed_distance(p, v, f, igl.SIGNED_DISTANCE_TYPE_WINDING_NUMBER)[0]
-        t_igl = time.perf_counter() - t
+        t_igl, c_igl = time.perf_counter() - t, time.process_time() - c
         budget = Budget(max_seconds)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         try:
             ours = mesh_to_sdf(v, f, r, budget=budget).ravel().astype(np.float64)
         except SdfTooSlow as exc:
             ours, slow = None, exc
-        t_ours = time.perf_counter() - t
-        t_pysdf = ""
-        if pysdf is not None:
-            t = time.perf_counter()
-            pysdf.SDF(v, f)(p)
-            t_pysdf = f"{time.perf_counter() - t:.2f}"
+        t_ours, c_ours = time.perf_counter() - t, time.process_time() - c
+        d_faces = np.sqrt(igl.point_mesh_squared_distance(p, v, f)[0])
+        off = d_faces > 1e-9
         row = [label, str(len(f)), "yes" if soup.manifold else "no", str(budget.counts.get("pieces", 0))]
         if ours is None:
-            row += [f"> {max_seconds:g} ({slow.stage})", f"{t_igl:.2f}", "", t_pysdf, "", "", ""]
+            row += [f"> {max_seconds:g} ({slow.stage})", f"{t_igl:.2f}", "", "", "", "", ""]
         else:
-            d_faces = np.sqrt(igl.point_mesh_squared_distance(p, v, f)[0])
-            off = d_faces > 1e-9
             signs = np.mean(((ours > 0) == (igl_field > 0))[off])
-            row += [f"{t_ours:.2f}", f"{t_igl:.2f}", f"{t_ours / t_igl:.2f}x", t_pysdf, f"{100 * signs:.3f}%",
-                    f"{np.abs(ours - igl_field).max():.1e}", f"{(np.abs(ours) - d_faces).max():.1e}"]
+            row += [f"{t_ours:.2f}", f"{t_igl:.2f}", f"{t_ours / t_igl:.2f}x", f"{c_ours / c_igl:.2f}x",
+                    f"{100 * signs:.3f}%", f"{np.abs(ours - igl_field).max():.1e}",
+                    f"{(np.abs(ours) - d_faces).max():.1e}"]
+        for name, on in others:
+            if not on:
+                continue
+            t = time.perf_counter()
+            if name == "pysdf":
+                field = pysdf.SDF(v, f)(p).astype(np.float64)  # positive inside, as ours
+                seconds = time.perf_counter() - t
+            else:
+                field, seconds = run_mesh_to_sdf(v, f, p, package)
+            agree = "" if ours is None else f"{100 * np.mean(((field > 0) == (ours > 0))[off]):.3f}%"
+            row += [f"{seconds:.2f}", agree, f"{np.abs(np.abs(field) - d_faces).max():.1e}"]
         if markdown:
             print("| " + " | ".join(row) + " |")
         else:

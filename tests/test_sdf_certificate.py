@@ -20,6 +20,7 @@ from paper_repro.geometry import certificate, clip, mesh_to_sdf, sdf
 from paper_repro.geometry.budget import Budget
 from paper_repro.geometry.soup import _BoxGrid, _Soup
 from paper_repro.geometry.triangles import _distance_to
+from paper_repro.geometry.winding import FAST_WINDING_TOLERANCE
 
 R = 24
 
@@ -69,6 +70,16 @@ def flush_boxes() -> tuple[np.ndarray, np.ndarray]:
 
 
 MESHES = {"sliver ring": sliver_ring, "crossing boxes": crossing_boxes, "flush boxes": flush_boxes}
+
+
+def scan_sheet(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """An open wavy height-field sheet of ``2 (n - 1)^2`` faces: one boundary loop of
+    ``4 (n - 1)`` edges, whose cone is a fan of long slivers (like a range scan's)."""
+    x, y = np.meshgrid(np.linspace(-0.4, 0.4, n), np.linspace(-0.4, 0.4, n), indexing="ij")
+    v = np.column_stack([x.ravel(), y.ravel(), (0.15 * np.sin(3 * x) * np.cos(2 * y)).ravel()])
+    i = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+    f = np.concatenate([np.column_stack([i, i + n, i + n + 1]), np.column_stack([i, i + n + 1, i + 1])])
+    return v, f
 
 
 def _slow(monkeypatch, v, f):
@@ -183,11 +194,7 @@ def test_open_refinement_settles_only_the_values_it_needs(monkeypatch):
     """An open sheet with many cone faces (the fast cone winding number path): the refinement
     along w = 1/2, which evaluates exactly only the samples its decisions need, keeps the same
     pieces as with every doubtful sample evaluated exactly, with fewer evaluations."""
-    n = 50
-    x, y = np.meshgrid(np.linspace(-0.4, 0.4, n), np.linspace(-0.4, 0.4, n), indexing="ij")
-    v = np.column_stack([x.ravel(), y.ravel(), (0.15 * np.sin(3 * x) * np.cos(2 * y)).ravel()])
-    i = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
-    f = np.concatenate([np.column_stack([i, i + n, i + n + 1]), np.column_stack([i, i + n + 1, i + 1])])
+    v, f = scan_sheet(50)
     cones = clip._closed_by_cones(_Soup(v, f))[1]
     assert len(cones.f) * 4 * len(f) > 2_000_000  # else every value is exact anyway
     counted = []
@@ -206,3 +213,35 @@ def test_open_refinement_settles_only_the_values_it_needs(monkeypatch):
     assert np.array_equal(lazy, full) and np.array_equal(lazy_whole, full_whole)
     assert 0 < len(lazy) and lazy_whole.sum() < len(f)  # some faces clipped along w = 1/2
     assert n_lazy <= sum(counted)
+
+
+def test_fan_strips_tile_the_cones_with_the_same_winding_number():
+    """The strips that libigl's fast tree is built on have the cones' exact winding number
+    everywhere off them, are far shorter than the cones' slivers, and stay within the fast
+    number's tolerance of the exact sum."""
+    v, f = scan_sheet(40)
+    soup = _Soup(v, f)
+    cones = clip._closed_by_cones(soup)[1]
+    sv, sf = cones.winding_proxy
+    assert len(sf) > 4 * len(cones.f)  # long fans were cut
+    q = np.random.default_rng(3).uniform(-0.5, 0.5, (400, 3))
+    w = igl.winding_number(cones.v, cones.f, q)
+    assert np.abs(igl.winding_number(sv, sf, q) - w).max() < 1e-9
+    strips = sv[sf]
+    extent = np.linalg.norm(strips - strips.mean(axis=1, keepdims=True), axis=2).max(axis=1)
+    cone = cones.tri
+    cone_extent = np.linalg.norm(cone - cone.mean(axis=1, keepdims=True), axis=2).max(axis=1)
+    assert np.median(extent) < np.median(cone_extent) / 4
+    fast = cones.fast_winding_tree().winding_number(q)
+    assert np.abs(fast - w).max() < FAST_WINDING_TOLERANCE / 4
+
+
+def test_fan_strips_leave_the_field_unchanged(monkeypatch):
+    """The fast tree on the strips gives an open sheet's field bit for bit as on the plain fans
+    (only decisions far from doubt come from the fast value, and both are well within its
+    tolerance of the exact one)."""
+    v, f = scan_sheet(40)
+    strips = mesh_to_sdf(v, f, 24)
+    monkeypatch.setattr(clip, "_fan_strips", lambda tri: (np.ascontiguousarray(tri.reshape(-1, 3)),
+                                                          np.arange(3 * len(tri)).reshape(-1, 3)))
+    assert np.array_equal(mesh_to_sdf(v, f, 24), strips)

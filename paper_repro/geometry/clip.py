@@ -184,8 +184,51 @@ def _closed_by_cones(soup: _Soup) -> tuple[_Soup, _Soup]:
     v = np.concatenate([soup.v, apex])
     closed = _Soup(v, np.concatenate([soup.f, cone_f]))
     closed.closed = True  # a chain without boundary by construction, whatever rounding merged
-    soup.closure = closed, _Soup(v, cone_f)
+    cones = _Soup(v, cone_f)
+    cones.winding_proxy = _fan_strips(v[cone_f])
+    soup.closure = closed, cones
     return soup.closure
+
+
+#: :func:`_fan_strips` cuts a cone triangle into strips about this many times as long as its
+#: boundary edge, at most :data:`_FAN_STRIPS_MAX` of them.
+_FAN_STRIP_ASPECT = 4.0
+_FAN_STRIPS_MAX = 256
+
+
+def _fan_strips(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cone triangles ``tri`` (C, 3, 3), apex last, each cut into ``n`` strips across its
+    height (a triangle at the apex, then quads of two triangles): ``(V', F')``, a soup with the
+    same winding number at every point off the cones (the strips tile each triangle, oriented
+    alike), for libigl's fast winding number to approximate.
+
+    A cone joins a whole boundary loop to one apex, so its triangles are slivers as long as the
+    loop is wide: on a range scan (4117 boundary edges, median length 0.0025 against 0.18 from
+    the apex) every box of the fast tree overlaps every other, and each query descended to
+    nearly every leaf (100-150 microseconds a point). Strips ``_FAN_STRIP_ASPECT`` times as long as
+    the boundary edge keep the boxes local: the same queries 50x faster (range scan, 20k
+    points near the surface: 3.0 s -> 0.06 s), within 4e-3 of the exact sum as before.
+    ``n = clip(ceil(L / (aspect * e)), 1, _FAN_STRIPS_MAX)``, ``L`` the longer side from the
+    apex, ``e`` the boundary edge.
+    """
+    a, b, apex = tri[:, 0], tri[:, 1], tri[:, 2]
+    length = np.maximum(np.linalg.norm(a - apex, axis=1), np.linalg.norm(b - apex, axis=1))
+    edge = np.maximum(np.linalg.norm(b - a, axis=1), 1e-300)
+    n = np.clip(np.ceil(length / (_FAN_STRIP_ASPECT * edge)), 1, _FAN_STRIPS_MAX).astype(np.int64)
+    out = []
+    for k in np.unique(n):
+        idx = np.flatnonzero(n == k)
+        t = np.linspace(0.0, 1.0, k + 1)[None, :, None]  # 0 at the apex, 1 at the boundary edge
+        pa = apex[idx, None] + t * (a[idx] - apex[idx])[:, None]  # (m, k + 1, 3) along apex -> a
+        pb = apex[idx, None] + t * (b[idx] - apex[idx])[:, None]  # along apex -> b
+        # (a, b, apex) order: the strip between t_j and t_j+1 is (pa_j+1, pb_j+1, pb_j) and
+        # (pa_j+1, pb_j, pa_j); at j = 0, pa_0 = pb_0 = apex, one triangle.
+        out.append(np.stack([pa[:, 1], pb[:, 1], pb[:, 0]], axis=1))
+        for j in range(1, k):
+            out.append(np.stack([pa[:, j + 1], pb[:, j + 1], pb[:, j]], axis=1))
+            out.append(np.stack([pa[:, j + 1], pb[:, j], pa[:, j]], axis=1))
+    strips = np.concatenate(out)
+    return np.ascontiguousarray(strips.reshape(-1, 3)), np.arange(3 * len(strips), dtype=np.int64).reshape(-1, 3)
 
 
 #: Centroid and three points near the corners: where an open soup's pieces are tested.

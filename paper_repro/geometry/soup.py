@@ -42,6 +42,9 @@ class _Soup:
         self._bvh = None
         self._everything = None
         self.closure = None  # an open soup's closure by cones (clip._closed_by_cones), once made
+        #: (V', F') with the same winding number off the faces, on which libigl's fast tree is
+        #: built instead (the cones' long fans split into strips: clip._fan_strips), or None.
+        self.winding_proxy: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def normals(self) -> np.ndarray:
@@ -58,10 +61,11 @@ class _Soup:
         return self._aabb.squared_distance(self.v, self.f, np.ascontiguousarray(q, dtype=np.float64))
 
     def fast_winding_tree(self) -> "igl.FastWindingNumberBVH":
-        """libigl's fast-winding-number tree of the soup, built on first use."""
+        """libigl's fast-winding-number tree of the soup (of its :attr:`winding_proxy` if set),
+        built on first use."""
         if self._bvh is None:
             self._bvh = igl.FastWindingNumberBVH()
-            self._bvh.init(self.v, self.f)
+            self._bvh.init(*(self.winding_proxy or (self.v, self.f)))
         return self._bvh
 
     def everything(self) -> "_Local":
