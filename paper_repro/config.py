@@ -36,6 +36,7 @@ __all__ = [
     "SpectralConfig",
     "GeneratorConfig",
     "HFGConfig",
+    "HFG_OUTPUT_UPSAMPLES",
     "TrainConfig",
     "TrainOverrides",
     "RenderConfig",
@@ -211,6 +212,11 @@ class HFGConfig:
     high)``: the data's high part has about a tenth of the low part's spread (standard deviation
     0.031 against 0.30 on the 64^3 chairs), so at gain 1 (the paper, which says nothing of it)
     it reaches the discriminator's first layer ten times weaker than the low part.
+    ``output_upsample`` is how the U-Net's last layer doubles the resolution to the output:
+    ``"transposed"`` (the paper's, pix2pix's: a stride-2 up-convolution) or ``"resize"``
+    (nearest-neighbour doubling, then a stride-1 convolution of odd kernel ``kernel_size``, or
+    ``kernel_size - 1`` when that is even: Odena et al. 2016's remedy for the checkerboard a
+    strided up-convolution puts at the output's Nyquist frequency; not in the paper).
     """
 
     base_channels: int = 32
@@ -221,6 +227,11 @@ class HFGConfig:
     disc_channels: int = 32
     disc_layers: int = 3
     disc_high_gain: float = 1.0
+    output_upsample: str = "transposed"
+
+
+#: ``hfg.output_upsample`` values (:class:`HFGConfig`).
+HFG_OUTPUT_UPSAMPLES = ("transposed", "resize")
 
 
 @dataclass(frozen=True)
@@ -359,6 +370,9 @@ class Profile:
         if self.train.precision not in TRAIN_PRECISIONS:
             raise ConfigError(f"profile {self.name!r}: unknown train.precision {self.train.precision!r} "
                               f"(known: {', '.join(TRAIN_PRECISIONS)})")
+        if self.hfg.output_upsample not in HFG_OUTPUT_UPSAMPLES:
+            raise ConfigError(f"profile {self.name!r}: unknown hfg.output_upsample "
+                              f"{shorten(repr(self.hfg.output_upsample), 80)} (known: {', '.join(HFG_OUTPUT_UPSAMPLES)})")
         if self.spectral.mask not in ("box", "sphere", "box_asym", "gaussian"):
             raise ConfigError(f"profile {self.name!r}: unknown spectral.mask {self.spectral.mask!r}")
         if abs(sum(self.data.split) - 1.0) > 1e-6:

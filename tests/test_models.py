@@ -12,7 +12,7 @@ import pytest
 import torch
 import torch.nn as nn
 
-from paper_repro.config import HFGConfig, load_profile
+from paper_repro.config import HFG_OUTPUT_UPSAMPLES, ConfigError, HFGConfig, load_profile, override_profile
 from paper_repro.models import (
     MODELS,
     GemmConvTranspose3d,
@@ -345,3 +345,33 @@ def test_hfg_parameter_counts_per_profile():
         dec = 2 * w[0] * k3 + 1 if cfg.depth > 1 else w[0] * k3 + 1
         dec += sum(dec_in[i] * w[i - 1] * k3 + 2 * w[i - 1] for i in range(1, cfg.depth))
         assert count_parameters(HFGenerator(cfg)) == enc + dec
+
+
+def test_hfg_resize_output_has_no_checkerboard():
+    """``hfg.output_upsample``: a strided up-convolution of a constant feature map alternates
+    with the output's parity (its checkerboard, at the Nyquist frequency); nearest doubling and
+    a stride-1 convolution keep it constant away from the border. Shapes and parameter counts
+    of both."""
+    torch.manual_seed(0)
+    cfg = load_profile("smoke").hfg
+    k = cfg.kernel_size
+    x = torch.ones(1, 8, 8, 8, 8)
+    for mode in HFG_OUTPUT_UPSAMPLES:
+        g = HFGenerator(dataclasses.replace(cfg, output_upsample=mode))
+        last = g.decoder[0][-1]
+        cin = 2 * min(cfg.base_channels, cfg.max_channels)
+        layer = last if mode == "transposed" else last[-1]
+        kk = k if mode == "transposed" or k % 2 else k - 1
+        assert layer.weight.numel() == cin * kk**3
+        out = last(torch.ones(1, cin, 8, 8, 8))[0, 0]
+        assert out.shape == (16, 16, 16)
+        interior = out[4:-4, 4:-4, 4:-4]
+        parity = interior[0::2, 0::2, 0::2].mean() - interior[1::2, 1::2, 1::2].mean()
+        if mode == "resize":
+            assert torch.allclose(interior, interior.flatten()[0].expand_as(interior), atol=1e-5)
+        else:
+            assert parity.abs() > 1e-3
+        r = load_profile("smoke").data.resolution
+        assert g(torch.randn(1, 1, r, r, r)).shape == (1, 1, r, r, r)
+    with pytest.raises(ConfigError, match="hfg.output_upsample"):
+        override_profile(load_profile("smoke"), {"hfg": {"output_upsample": "bilinear"}})

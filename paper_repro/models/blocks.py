@@ -5,7 +5,9 @@ Every stride-2 layer here changes the resolution by exactly a factor of two, for
 
 - :func:`down_conv`: ``Conv3d(k, stride=2, padding=(k - 1) // 2)``, ``n -> n / 2`` for even n;
 - :func:`up_conv`: ``ConvTranspose3d(k, stride=2, padding=(k - 1) // 2,
-  output_padding=k % 2)``, ``n -> 2 n`` (kernel 5: padding 2, output padding 1).
+  output_padding=k % 2)``, ``n -> 2 n`` (kernel 5: padding 2, output padding 1);
+- :func:`resize_conv`: nearest-neighbour doubling, then a stride-1 ``Conv3d`` of odd kernel,
+  ``n -> 2 n`` without the up-convolution's checkerboard (the HFG's ``output_upsample``).
 
 A bias is dropped wherever BatchNorm follows, since the norm's shift subsumes it.
 
@@ -24,6 +26,7 @@ __all__ = [
     "LEAKY_SLOPE",
     "down_conv",
     "up_conv",
+    "resize_conv",
     "down_block",
     "up_block",
     "NARROW_OUT",
@@ -59,6 +62,17 @@ def up_conv(cin: int, cout: int, kernel_size: int, *, bias: bool = True) -> nn.C
     cls = GemmConvTranspose3d if cout < NARROW_OUT else nn.ConvTranspose3d
     p = _halving_padding(kernel_size)
     return cls(cin, cout, kernel_size, stride=2, padding=p, output_padding=kernel_size % 2, bias=bias)
+
+
+def resize_conv(cin: int, cout: int, kernel_size: int, *, bias: bool = True) -> nn.Sequential:
+    """Nearest-neighbour doubling, then a stride-1 ``Conv3d`` of odd kernel (``kernel_size``, or
+    ``kernel_size - 1`` when even) with 'same' padding: (B, cin, n, n, n) -> (B, cout, 2n, 2n,
+    2n), like :func:`up_conv`, without its checkerboard at the output's Nyquist frequency."""
+    k = kernel_size if kernel_size % 2 else kernel_size - 1
+    if k < 1:
+        raise ValueError(f"a resize convolution needs a kernel of at least 1, got {kernel_size}")
+    return nn.Sequential(nn.Upsample(scale_factor=2, mode="nearest"),
+                         nn.Conv3d(cin, cout, k, stride=1, padding=k // 2, bias=bias))
 
 
 def down_block(cin: int, cout: int, kernel_size: int, norm: bool = True) -> nn.Sequential:

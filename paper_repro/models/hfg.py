@@ -19,7 +19,7 @@ import torch
 import torch.nn as nn
 
 from ..config import HFGConfig
-from .blocks import down_block, init_weights, up_conv
+from .blocks import down_block, init_weights, resize_conv, up_conv
 
 __all__ = ["HFGenerator", "PatchDiscriminator"]
 
@@ -43,7 +43,9 @@ class HFGenerator(nn.Module):
     ReLU, stride-2 up-convolution, BatchNorm, dropout (``cfg.dropout``), then concatenation
     with the encoder output of level ``i - 1``, so the next up-convolution sees
     ``2 w_{i-1}`` channels. The outermost up-convolution goes to 1 channel with a bias and
-    no activation (linear output).
+    no activation (linear output); with ``cfg.output_upsample == "resize"`` it is a
+    nearest-neighbour doubling and a stride-1 convolution instead
+    (:func:`~paper_repro.models.blocks.resize_conv`).
     """
 
     def __init__(self, cfg: HFGConfig) -> None:
@@ -56,7 +58,8 @@ class HFGenerator(nn.Module):
         # decoder[i] up-samples level i's features (w_i channels at the innermost level,
         # 2 w_i with the skip elsewhere) to w_{i-1} channels at R / 2^i; decoder[0] is the
         # output layer, to 1 channel at R.
-        decoder = [nn.Sequential(nn.ReLU(), up_conv(2 * w[0] if cfg.depth > 1 else w[0], 1, k))]
+        last = resize_conv if cfg.output_upsample == "resize" else up_conv
+        decoder = [nn.Sequential(nn.ReLU(), last(2 * w[0] if cfg.depth > 1 else w[0], 1, k))]
         for i in range(1, cfg.depth):
             cin = w[i] if i == cfg.depth - 1 else 2 * w[i]
             layers: list[nn.Module] = [nn.ReLU(), up_conv(cin, w[i - 1], k, bias=False), nn.BatchNorm3d(w[i - 1])]
