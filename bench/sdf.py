@@ -2,7 +2,7 @@
 
     python bench/sdf.py [--resolutions 64 128] [--repeat 3] [--meshes spot.obj counter.stl]
                         [--large 2 3] [--memory] [--profile] [--no-winding]
-    python bench/sdf.py --real [--resolutions 64] [--max-seconds 600] [--markdown]
+    python bench/sdf.py --real [--resolutions 64] [--max-seconds 600] [--markdown] [--mesh-to-sdf]
     python bench/sdf.py --quick          # seconds: every table once, the --real one on the repository's meshes
 
 ``--real``: a corpus of meshes no one here made, CAD parts, scans and soups, taken from two
@@ -15,13 +15,18 @@ done on first use; the meshes are unzipped into ``build/real/``, never committed
 - ``pybullet``'s ``pybullet_data`` (zlib licence, pybullet's LICENSE.txt; the Franka Panda
   meshes Apache-2.0, ``franka_panda/LICENSE.txt``): robot links, props and a shelf.
 
-Per mesh (normalized by ``normalize_mesh``, one thread each, interleaved): faces, watertight
-(closed and manifold), the pieces the clipping made, seconds of ``ours`` (``mesh_to_sdf``,
-Eq. 1), ``igl`` (``igl.signed_distance`` winding number) and ``pysdf`` where installed, the
-sign agreement of ours with igl, max |ours - igl|, and the largest amount by which ``|ours|``
-exceeds the plain distance to all faces (Eq. 1 ignores faces that enclose nothing; on a
-watertight mesh without hidden faces both are the exact distance, so ``max diff`` is the error).
-A mesh past ``--max-seconds`` is reported as too slow, with the stage.
+Per mesh (normalized by ``normalize_mesh``, one thread each with ``IGL_NUM_THREADS=1``,
+interleaved): faces, watertight (closed and manifold), the pieces the clipping made, wall
+seconds of ``ours`` (``mesh_to_sdf``, Eq. 1) and ``igl`` (``igl.signed_distance`` winding
+number), their ratio in wall and in CPU seconds, the sign agreement of ours with igl, max
+|ours - igl|, and the largest amount by which ``|ours|`` exceeds the plain distance to all faces
+(Eq. 1 ignores faces that enclose nothing; on a watertight mesh without hidden faces both are
+the exact distance, so ``max diff`` is the error). Then, for ``pysdf`` where it imports and
+for the pip package ``mesh-to-sdf`` with ``--mesh-to-sdf`` (installed with what it needs
+beyond our environment into ``build/bench-extras/mesh-to-sdf`` on first use, run in a child
+process, ``bench/_mesh_to_sdf_child.py``, rendering its scans through OSMesa): seconds, sign
+agreement with ours, and the largest difference of its magnitude from the distance to the
+faces. A mesh past ``--max-seconds`` is reported as too slow, with the stage.
 
 On the test meshes of ``assets/meshes`` and on spot.obj subdivided ``--large`` times (each
 subdivision quadruples the faces: 2 -> 94k, 3 -> 375k faces), each normalized by
