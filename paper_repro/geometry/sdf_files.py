@@ -219,7 +219,8 @@ def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLi
     A mesh that fails (:class:`MeshError`: unreadable, not a triangle mesh, invalid) is
     reported on stderr by name and skipped; the others are still written. A mesh past
     ``max_seconds`` is reported as too slow (:class:`SdfTooSlowRecord`), not as failed. One
-    mesh with ``progress`` prints its stages once it takes more than a few seconds. Workers are killed
+    mesh with ``progress`` prints its stages once it takes more than a few seconds (instead of a
+    bar), several meshes a bar of meshes. Workers are killed
     with the parent (no orphans) and run one thread each. Two meshes of the same stem would
     overwrite each other's files: that is an error before anything is computed.
 
@@ -242,7 +243,11 @@ def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLi
         if other != p:
             raise MeshError(f"{p}: same name as {other}: both would be written as {Path(p).stem}.npy")
     results: dict[str, SdfFileInfo | str] = {}
-    bar = tqdm(total=len(paths), desc=f"sdf {resolution}^3", unit="mesh", disable=not progress, file=sys.stderr)
+    # One mesh: its stage lines are the progress (a bar beside them, which the worker's lines
+    # cannot move, would be drawn twice).
+    single = progress and len(paths) == 1
+    bar = tqdm(total=len(paths), desc=f"sdf {resolution}^3", unit="mesh", disable=not progress or single,
+               file=sys.stderr)
 
     def note(path: str, info: SdfFileInfo | None, error) -> None:
         results[path] = info if info is not None else error
@@ -250,7 +255,7 @@ def write_sdf_files(paths: Sequence[str | os.PathLike], out_dir: str | os.PathLi
             tqdm.write(str(error) if isinstance(error, SdfTooSlowRecord) else f"failed: {error}", file=sys.stderr)
         bar.update(1)
 
-    if progress and len(paths) == 1:
+    if single:
         options = {**options, "stage_lines": True}
 
     try:
