@@ -216,7 +216,9 @@ class HFGConfig:
     ``"transposed"`` (the paper's, pix2pix's: a stride-2 up-convolution) or ``"resize"``
     (nearest-neighbour doubling, then a stride-1 convolution of odd kernel ``kernel_size``, or
     ``kernel_size - 1`` when that is even: Odena et al. 2016's remedy for the checkerboard a
-    strided up-convolution puts at the output's Nyquist frequency; not in the paper).
+    strided up-convolution puts at the output's Nyquist frequency; not in the paper). Measured
+    on equal-budget chair HFGs at 64^3 (docs/evaluation.md): the overshoot at Nyquist goes, a
+    dip at the 32^3 level's Nyquist comes, no lower worst band, 3.9x the pass time.
     """
 
     base_channels: int = 32
