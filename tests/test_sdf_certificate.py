@@ -245,3 +245,16 @@ def test_fan_strips_leave_the_field_unchanged(monkeypatch):
     monkeypatch.setattr(clip, "_fan_strips", lambda tri: (np.ascontiguousarray(tri.reshape(-1, 3)),
                                                           np.arange(3 * len(tri)).reshape(-1, 3)))
     assert np.array_equal(mesh_to_sdf(v, f, 24), strips)
+
+
+def test_fan_strips_are_bounded_in_number(monkeypatch):
+    """Many long cone faces: the strips are fewer than the total bound, and still tile the
+    cones (the same exact winding number)."""
+    v, f = scan_sheet(60)
+    cones = clip._closed_by_cones(_Soup(v, f))[1]
+    free = clip._fan_strips(cones.tri)[1]
+    monkeypatch.setattr(clip, "_FAN_STRIPS_TOTAL", len(free) // 4)
+    sv, sf = clip._fan_strips(cones.tri)
+    assert len(cones.f) <= len(sf) <= len(free) // 4
+    q = np.random.default_rng(4).uniform(-0.5, 0.5, (300, 3))
+    assert np.abs(igl.winding_number(sv, sf, q) - igl.winding_number(cones.v, cones.f, q)).max() < 1e-9

@@ -191,9 +191,11 @@ def _closed_by_cones(soup: _Soup) -> tuple[_Soup, _Soup]:
 
 
 #: :func:`_fan_strips` cuts a cone triangle into strips about this many times as long as its
-#: boundary edge, at most :data:`_FAN_STRIPS_MAX` of them.
+#: boundary edge, at most :data:`_FAN_STRIPS_MAX` of them, and longer strips where the cones
+#: would otherwise make more than :data:`_FAN_STRIPS_TOTAL` triangles (memory: 72 bytes each).
 _FAN_STRIP_ASPECT = 4.0
 _FAN_STRIPS_MAX = 256
+_FAN_STRIPS_TOTAL = 2_000_000
 
 
 def _fan_strips(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -209,12 +211,17 @@ def _fan_strips(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     the boundary edge keep the boxes local: the same queries 50x faster (range scan, 20k
     points near the surface: 3.0 s -> 0.06 s), within 4e-3 of the exact sum as before.
     ``n = clip(ceil(L / (aspect * e)), 1, _FAN_STRIPS_MAX)``, ``L`` the longer side from the
-    apex, ``e`` the boundary edge.
+    apex, ``e`` the boundary edge; all ``n`` scaled down together where the ``2 n - 1``
+    triangles would exceed :data:`_FAN_STRIPS_TOTAL` in all.
     """
     a, b, apex = tri[:, 0], tri[:, 1], tri[:, 2]
     length = np.maximum(np.linalg.norm(a - apex, axis=1), np.linalg.norm(b - apex, axis=1))
     edge = np.maximum(np.linalg.norm(b - a, axis=1), 1e-300)
-    n = np.clip(np.ceil(length / (_FAN_STRIP_ASPECT * edge)), 1, _FAN_STRIPS_MAX).astype(np.int64)
+    n = np.clip(np.ceil(length / (_FAN_STRIP_ASPECT * edge)), 1, _FAN_STRIPS_MAX)
+    total = float((2 * n - 1).sum())
+    if total > _FAN_STRIPS_TOTAL:
+        n = np.maximum(np.floor(n * (_FAN_STRIPS_TOTAL / total)), 1)
+    n = n.astype(np.int64)
     out = []
     for k in np.unique(n):
         idx = np.flatnonzero(n == k)
