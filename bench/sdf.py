@@ -65,10 +65,12 @@ import argparse
 import cProfile
 import io
 import json
+import os
 import pstats
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -291,9 +293,6 @@ def mesh_to_sdf_package(root: Path = MESH_TO_SDF_DIR) -> Path:
 def run_mesh_to_sdf(v: np.ndarray, f: np.ndarray, p: np.ndarray, package: Path) -> tuple[np.ndarray, float]:
     """mesh-to-sdf's field at ``p`` (positive inside) and its wall seconds, in a child process
     (``bench/_mesh_to_sdf_child.py``)."""
-    import os
-    import tempfile
-
     with tempfile.TemporaryDirectory() as tmp:
         src, dst = Path(tmp) / "in.npz", Path(tmp) / "out.npy"
         np.savez(src, v=v, f=f, p=p)
@@ -305,8 +304,6 @@ def run_mesh_to_sdf(v: np.ndarray, f: np.ndarray, p: np.ndarray, package: Path) 
 
 def real_table(meshes, r: int, max_seconds: float | None, markdown: bool, with_mesh_to_sdf: bool = False) -> None:
     """One row per ``(label, V, F)``: see the module notes (``--real``)."""
-    import os
-
     try:
         import pysdf
     except ImportError:

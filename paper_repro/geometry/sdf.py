@@ -369,8 +369,7 @@ def mesh_to_sdf(
         # uncertified points where w is 0 or 1 (elsewhere one face's jump cannot cross 1/2).
         ask = np.zeros(0, dtype=np.int64)
         if certify:
-            ask = np.flatnonzero(todo_n & ((np.round(wn) == 0) | (np.round(wn) == 1))
-                                 & (True if band is None else dn < band))
+            ask = np.flatnonzero(todo_n & np.isin(np.round(wn), (0.0, 1.0)) & (True if band is None else dn < band))
         if 0 < len(ask) <= _LOCAL_CLIP_POINTS * len(qn):
             on = _on_clipped_boundary(soup, closest[ask], nearest[ask], tol, budget)
             if on is not None:
